@@ -1,0 +1,22 @@
+# Compiler flags shared by every lanercnn target, applied through the
+# `lanercnn_options` interface library so third-party code is not affected.
+add_library(lanercnn_options INTERFACE)
+target_compile_options(lanercnn_options INTERFACE -Wall -Wextra -Wpedantic)
+if(LANERCNN_ISA)
+  target_compile_options(lanercnn_options INTERFACE -march=${LANERCNN_ISA})
+endif()
+if(LANERCNN_SANITIZE)
+  target_compile_options(lanercnn_options INTERFACE
+    -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  target_link_options(lanercnn_options INTERFACE -fsanitize=address,undefined)
+endif()
+
+# lanercnn_add_library(NAME DIR [DEPS ...]): a module library whose sources are
+# every DIR/src/*.cc and whose public headers live in DIR/include.
+function(lanercnn_add_library name dir)
+  cmake_parse_arguments(ARG "" "" "DEPS;PRIVATE_DEPS" ${ARGN})
+  file(GLOB _srcs CONFIGURE_DEPENDS ${dir}/src/*.cc)
+  add_library(${name} STATIC ${_srcs})
+  target_include_directories(${name} PUBLIC ${dir}/include PRIVATE ${dir}/src)
+  target_link_libraries(${name} PUBLIC ${ARG_DEPS} lanercnn_options PRIVATE ${ARG_PRIVATE_DEPS})
+endfunction()

@@ -1,0 +1,63 @@
+// Map importers: bytes of a map file in a supported format -> LaneGraph.
+//
+// Every importer takes the file's bytes (already gunzipped) and the file's
+// name, so the CLI and the IngestMap RPC share one code path. An importer never
+// throws: malformed input returns InvalidArgument naming the file and the
+// element (and the line, where the parser knows it); nothing is partially
+// returned.
+#ifndef LANERCNN_MAPDB_IMPORTER_H_
+#define LANERCNN_MAPDB_IMPORTER_H_
+
+#include <optional>
+#include <string>
+#include <string_view>
+
+#include "absl/status/statusor.h"
+#include "lanercnn/mapdb/lane_graph.h"
+
+namespace lanercnn::mapdb {
+
+enum class MapFormat : int {
+  kUnspecified = 0,
+  kLanelet2Osm = 1,
+  kCommonRoadXml = 2,
+  kArgoverse2Json = 3,
+  kArgoverse1Csv = 4,
+};
+std::string_view MapFormatName(MapFormat f);  // "lanelet2_osm", "commonroad_xml", ...
+absl::StatusOr<MapFormat> ParseMapFormat(std::string_view name);
+
+struct ImportOptions {
+  // Lanelet2 OSM: the geodetic origin of the local frame. When unset, a map
+  // whose coordinates all lie within 1 degree of (0, 0) uses the INTERACTION
+  // convention (UTM zone 31 north, origin = projection of lat/lon 0,0);
+  // otherwise the origin is the mean of the map's nodes and the UTM zone is
+  // the origin's zone.
+  std::optional<double> origin_lat;
+  std::optional<double> origin_lon;
+  // Argoverse 1 CSV: end points closer than this join as successor/predecessor.
+  double av1_successor_join_m = 0.05;
+  // Argoverse 1 CSV: neighbour inference thresholds (lateral distance, angle).
+  double av1_neighbor_max_distance_m = 5.0;
+  double av1_neighbor_max_angle_deg = 30.0;
+};
+
+// Detects the format from the file name and the first bytes.
+absl::StatusOr<MapFormat> DetectMapFormat(std::string_view file_name, std::string_view bytes);
+
+absl::StatusOr<LaneGraph> ImportLanelet2Osm(std::string_view bytes, std::string_view file_name,
+                                            const ImportOptions& options);
+absl::StatusOr<LaneGraph> ImportCommonRoad(std::string_view bytes, std::string_view file_name,
+                                           const ImportOptions& options);
+absl::StatusOr<LaneGraph> ImportArgoverse2Json(std::string_view bytes, std::string_view file_name,
+                                               const ImportOptions& options);
+absl::StatusOr<LaneGraph> ImportArgoverse1Csv(std::string_view bytes, std::string_view file_name,
+                                              const ImportOptions& options);
+
+// Dispatches on `format` (kUnspecified: detect), then validates the result.
+absl::StatusOr<LaneGraph> ImportMap(std::string_view bytes, std::string_view file_name,
+                                    MapFormat format, const ImportOptions& options);
+
+}  // namespace lanercnn::mapdb
+
+#endif  // LANERCNN_MAPDB_IMPORTER_H_

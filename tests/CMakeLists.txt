@@ -1,0 +1,28 @@
+# Every tests/<module>/*_test.cc is its own GoogleTest executable, registered
+# with ctest. Tests find their fixtures through LANERCNN_SOURCE_DIR and the real
+# data through $LANERCNN_DATA (default ../shared/data beside the checkout).
+set(LANERCNN_DEFAULT_DATA "${CMAKE_SOURCE_DIR}/../shared/data")
+
+function(lanercnn_add_tests module)
+  cmake_parse_arguments(ARG "" "" "DEPS" ${ARGN})
+  file(GLOB _tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.cc)
+  foreach(_t ${_tests})
+    get_filename_component(_name ${_t} NAME_WE)
+    set(_target ${module}_${_name})
+    add_executable(${_target} ${_t} ${CMAKE_CURRENT_SOURCE_DIR}/test_support.cc)
+    target_include_directories(${_target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+    target_link_libraries(${_target} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gmock GTest::gtest_main)
+    target_compile_definitions(${_target} PRIVATE
+      LANERCNN_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+      LANERCNN_DEFAULT_DATA="${LANERCNN_DEFAULT_DATA}"
+      LANERCNN_MAP_CLI="$<TARGET_FILE:lanercnn-map>")
+    add_dependencies(${_target} lanercnn-map)
+    gtest_discover_tests(${_target} DISCOVERY_TIMEOUT 60
+      PROPERTIES LABELS ${module} ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1")
+  endforeach()
+endfunction()
+
+lanercnn_add_tests(mapdb DEPS lanercnn_mapdb nlohmann_json::nlohmann_json)
+if(TARGET lanercnn_proto)
+  lanercnn_add_tests(proto DEPS lanercnn_proto)
+endif()
