@@ -38,6 +38,7 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(spdlog CONFIG REQUIRED)
 find_package(PROJ CONFIG REQUIRED)
 find_package(ZLIB REQUIRED)
+find_package(OpenSSL REQUIRED)
 
 # ---- Modules (dependencies point down DESIGN.md's table) ------------------------
 add_subdirectory(proto)

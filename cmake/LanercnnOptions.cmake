@@ -2,6 +2,8 @@
 # `lanercnn_options` interface library so third-party code is not affected.
 add_library(lanercnn_options INTERFACE)
 target_compile_options(lanercnn_options INTERFACE -Wall -Wextra -Wpedantic)
+# Boost 1.74 geometry includes headers it deprecated itself; the notice is noise.
+target_compile_definitions(lanercnn_options INTERFACE BOOST_ALLOW_DEPRECATED_HEADERS)
 if(LANERCNN_ISA)
   target_compile_options(lanercnn_options INTERFACE -march=${LANERCNN_ISA})
 endif()

@@ -1,5 +1,5 @@
 lanercnn_add_library(lanercnn_mapdb ${CMAKE_CURRENT_SOURCE_DIR}
-  DEPS absl::status absl::statusor absl::strings absl::str_format Eigen3::Eigen Boost::headers SQLite::SQLite3
+  DEPS absl::status absl::statusor absl::strings absl::str_format Eigen3::Eigen Boost::headers SQLite::SQLite3 OpenSSL::Crypto
   PRIVATE_DEPS pugixml::pugixml nlohmann_json::nlohmann_json PROJ::proj ZLIB::ZLIB spdlog::spdlog)
 
 add_executable(lanercnn-map ${CMAKE_CURRENT_SOURCE_DIR}/tools/map_cli.cc)

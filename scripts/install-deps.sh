@@ -14,7 +14,7 @@ PACKAGES=(
   libeigen3-dev libboost-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libpugixml-dev libcli11-dev libspdlog-dev libfmt-dev
-  libproj-dev proj-data zlib1g-dev
+  libproj-dev proj-data zlib1g-dev libssl-dev
 )
 if [[ "${1:-}" == "--trainer" ]]; then
   PACKAGES+=(libtorch-dev libopenblas0-openmp)
