@@ -5,10 +5,12 @@
 // only: no successors, neighbours, intersection or turn flags. Everything but
 // the geometry is therefore inferred, and every relation is marked inferred:
 //  - successor: lane A's last point within av1_successor_join_m of lane B's
-//    first point (AV1 lanes are cut so that connected lanes share end points);
+//    first point (AV1 lanes are cut so that connected lanes share end points),
+//    unless the heading reverses across the joint;
 //  - left/right: at A's half length, the nearest point of a same-direction lane
 //    that overlaps A longitudinally, on A's left/right within
-//    av1_neighbor_max_distance_m laterally; the nearest one per side;
+//    av1_neighbor_max_distance_m laterally; the nearest one per side; never
+//    between two intersection lanes;
 //  - is_intersection: the lane is one branch of a split or a merge (its
 //    predecessor has >= 2 successors or its successor has >= 2 predecessors);
 //  - turn: the centerline's total heading change beyond +-30 degrees.
@@ -26,7 +28,9 @@
 #include <vector>
 
 // Boost 1.74's geometry pulls in a header it has itself deprecated; the note is noise.
+#ifndef BOOST_ALLOW_DEPRECATED_HEADERS
 #define BOOST_ALLOW_DEPRECATED_HEADERS
+#endif
 #include <boost/geometry.hpp>
 #include <boost/geometry/index/rtree.hpp>
 
@@ -46,6 +50,12 @@ constexpr std::string_view kHeader = "lane_id,point_idx,x,y";
 // Neighbour candidates closer than this laterally are overlapping or merging
 // lanes (a fork's two branches near the split), not side-by-side lanes.
 constexpr double kMinNeighborLateralM = 1.0;
+
+// An end-to-start join that reverses the heading is not a drivable successor:
+// in PIT 7 % of the 5 cm joins are a lane meeting the start of the lane that
+// drives back the other way (nearly all 150-180 deg); every other join turns by
+// under 60 deg (U-turns are lanes of their own, not joints).
+constexpr double kMaxSuccessorJoinTurnDeg = 90.0;
 
 struct CsvLane {
   std::string id;
@@ -211,7 +221,22 @@ struct InferenceCounts {
   int neighbours = 0;
   int lanes_without_successor = 0;
   int intersections = 0;
+  int reversing_joins = 0;
 };
+
+// Heading of the first / last segment of non-zero length.
+double StartHeading(const Polyline& line) {
+  for (size_t i = 0; i + 1 < line.size(); ++i) {
+    if (line[i] != line[i + 1]) return std::atan2(line[i + 1].y - line[i].y, line[i + 1].x - line[i].x);
+  }
+  return 0.0;
+}
+double EndHeading(const Polyline& line) {
+  for (size_t i = line.size() - 1; i > 0; --i) {
+    if (line[i] != line[i - 1]) return std::atan2(line[i].y - line[i - 1].y, line[i].x - line[i - 1].x);
+  }
+  return 0.0;
+}
 
 InferenceCounts InferTopology(LaneGraph& graph, const ImportOptions& options) {
   const auto n = static_cast<int32_t>(graph.lanes.size());
@@ -222,14 +247,22 @@ InferenceCounts InferTopology(LaneGraph& graph, const ImportOptions& options) {
 
   // Successors: end point to start point.
   const double join = options.av1_successor_join_m;
+  const double max_join_turn = kMaxSuccessorJoinTurnDeg * std::numbers::pi / 180.0;
   const StartPointGrid grid(graph.lanes, std::max(join, 1e-3));
   for (int32_t a = 0; a < n; ++a) {
     const Point2 end = graph.lanes[a].centerline.back();
     std::vector<int32_t>& found = successors[a];
+    const double end_heading = EndHeading(graph.lanes[a].centerline);
     grid.ForEachNear(end, [&](int32_t b) {
       if (b == a) return;
       const Point2 start = graph.lanes[b].centerline.front();
-      if (std::hypot(start.x - end.x, start.y - end.y) <= join) found.push_back(b);
+      if (std::hypot(start.x - end.x, start.y - end.y) > join) return;
+      if (argoverse::HeadingDifference(end_heading, StartHeading(graph.lanes[b].centerline)) >
+          max_join_turn) {
+        ++counts.reversing_joins;
+        return;
+      }
+      found.push_back(b);
     });
     std::sort(found.begin(), found.end());
     for (int32_t b : found) {
@@ -240,6 +273,19 @@ InferenceCounts InferTopology(LaneGraph& graph, const ImportOptions& options) {
     if (found.empty()) ++counts.lanes_without_successor;
   }
   counts.successors = static_cast<int>(graph.relations.size());
+
+  // Attributes. AV1 cuts lanes at intersections, where one lane fans out into
+  // several (or several merge into one); away from them lanes join one to one.
+  for (int32_t a = 0; a < n; ++a) {
+    LaneAttributes& attr = graph.lanes[a].attributes;
+    attr.turn = argoverse::InferTurn(graph.lanes[a].centerline);
+    for (int32_t b : successors[a]) {
+      // a is one of b's several predecessors: a merge; b is one of a's several successors: a split.
+      if (predecessor_count[b] >= 2) attr.is_intersection = true;
+      if (successor_count[a] >= 2) graph.lanes[b].attributes.is_intersection = true;
+    }
+  }
+  for (const Lane& lane : graph.lanes) counts.intersections += lane.attributes.is_intersection;
 
   // Neighbours: an R-tree over every centerline segment.
   using BPoint = bg::model::point<double, 2, bg::cs::cartesian>;
@@ -258,6 +304,8 @@ InferenceCounts InferTopology(LaneGraph& graph, const ImportOptions& options) {
     }
   }
   const bgi::rtree<Value, bgi::rstar<16>> tree(values.begin(), values.end());
+  std::vector<bool> in_intersection(n);
+  for (int32_t a = 0; a < n; ++a) in_intersection[a] = graph.lanes[a].attributes.is_intersection;
   const double max_distance = options.av1_neighbor_max_distance_m;
   const double max_angle = options.av1_neighbor_max_angle_deg * std::numbers::pi / 180.0;
 
@@ -274,6 +322,11 @@ InferenceCounts InferTopology(LaneGraph& graph, const ImportOptions& options) {
     for (const Value& hit : hits) {
       const auto [b, k] = hit.second;
       if (b == a) continue;
+      // Lanes crossing an intersection overlap and fan out side by side without
+      // being lanes one can change into. Scored against the AV2 archives' true
+      // neighbours (docs/importers.md), skipping these pairs raises precision
+      // from 77 % to 91 % and lowers recall from 96 % to 89 %.
+      if (in_intersection[a] && in_intersection[b]) continue;
       const argoverse::PolylinePoint p =
           argoverse::NearestPointOnSegment(graph.lanes[b].centerline, k, m);
       auto it = std::find_if(nearest.begin(), nearest.end(),
@@ -308,17 +361,6 @@ InferenceCounts InferTopology(LaneGraph& graph, const ImportOptions& options) {
     }
   }
 
-  // Attributes.
-  for (int32_t a = 0; a < n; ++a) {
-    LaneAttributes& attr = graph.lanes[a].attributes;
-    attr.turn = argoverse::InferTurn(graph.lanes[a].centerline);
-    for (int32_t b : successors[a]) {
-      // a is one of b's several predecessors: a merge; b is one of a's several successors: a split.
-      if (predecessor_count[b] >= 2) attr.is_intersection = true;
-      if (successor_count[a] >= 2) graph.lanes[b].attributes.is_intersection = true;
-    }
-  }
-  for (const Lane& lane : graph.lanes) counts.intersections += lane.attributes.is_intersection;
 
   std::sort(graph.relations.begin(), graph.relations.end(),
             [](const LaneRelation& x, const LaneRelation& y) {
@@ -390,9 +432,10 @@ absl::StatusOr<LaneGraph> ImportArgoverse1Csv(std::string_view bytes, std::strin
       "%s: inferred %d successor and %d neighbour relations; %d lanes have no successor", base,
       counts.successors, counts.neighbours, counts.lanes_without_successor));
   graph.warnings.push_back(absl::StrFormat(
-      "%s: %d lanes marked as intersection lanes (branch of a split or merge); turn directions "
-      "and intersections are inferred from geometry",
-      base, counts.intersections));
+      "%s: inferred %d intersection lanes (a branch of a split or merge) and turn directions "
+      "from geometry; %d end-to-start joins that reverse the heading (> %g deg) were not made "
+      "successors",
+      base, counts.intersections, counts.reversing_joins, kMaxSuccessorJoinTurnDeg));
   return graph;
 }
 

@@ -66,9 +66,11 @@ class ParseErrorRecorder final : public nlohmann::json_sax<json> {
 absl::Status MalformedJson(std::string_view bytes, std::string_view file_name) {
   ParseErrorRecorder recorder;
   json::sax_parse(bytes.begin(), bytes.end(), &recorder);
-  return absl::InvalidArgumentError(absl::StrFormat(
-      "%s: malformed JSON at byte %d (line %d): %s", file_name, recorder.position(),
-      LineOfOffset(bytes, recorder.position()), recorder.message()));
+  // nlohmann reports one past the end for input that stops mid-token.
+  const size_t offset = std::min(recorder.position(), bytes.size());
+  return absl::InvalidArgumentError(
+      absl::StrFormat("%s: malformed JSON at byte %d (line %d): %s", file_name, offset,
+                      LineOfOffset(bytes, offset), recorder.message()));
 }
 
 // Python's json module writes NaN/Infinity as bare tokens, which JSON forbids.

@@ -67,6 +67,8 @@ std::string FileStem(std::string_view path) {
   if (name.ends_with(".gz")) name.remove_suffix(3);
   const size_t dot = name.find_last_of('.');
   if (dot != std::string_view::npos && dot > 0) name = name.substr(0, dot);
+  // CommonRoad scenarios are named "<benchmark id>.cr.xml".
+  if (name.ends_with(".cr")) name.remove_suffix(3);
   return std::string(name);
 }
 

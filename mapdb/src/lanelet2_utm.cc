@@ -67,4 +67,17 @@ absl::StatusOr<Point2> UtmProjector::Forward(double lat_deg, double lon_deg) con
   return Point2{out.xy.x, out.xy.y};
 }
 
+absl::StatusOr<LatLon> UtmProjector::Inverse(double easting, double northing) const {
+  PJ_COORD in = proj_coord(easting, northing, 0.0, 0.0);
+  PJ_COORD out = proj_trans(state_->projection, PJ_INV, in);
+  if (!std::isfinite(out.lp.lam) || !std::isfinite(out.lp.phi) || out.lp.lam == HUGE_VAL) {
+    const int err = proj_errno(state_->projection);
+    proj_errno_reset(state_->projection);
+    return absl::InvalidArgumentError(
+        absl::StrFormat("cannot invert easting %.3f northing %.3f from %s: %s", easting, northing,
+                        definition_, proj_context_errno_string(state_->context, err)));
+  }
+  return LatLon{proj_todeg(out.lp.phi), proj_todeg(out.lp.lam)};
+}
+
 }  // namespace lanercnn::mapdb::lanelet2

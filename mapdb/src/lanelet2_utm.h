@@ -1,4 +1,5 @@
-// WGS84 lat/lon -> UTM metres through PROJ, for the Lanelet2 importer.
+// WGS84 lat/lon <-> UTM metres through PROJ, for the Lanelet2 importer (and
+// any other mapdb code that must go back to lat/lon, e.g. GeoJSON export).
 //
 // Private to mapdb. A UtmProjector owns its own PROJ context, so importers on
 // different threads never share PROJ state.
@@ -17,6 +18,11 @@ namespace lanercnn::mapdb::lanelet2 {
 // exceptions: the zone is recorded with the map, so any zone is consistent.
 int UtmZoneOfLongitude(double lon_deg);
 
+struct LatLon {
+  double lat = 0.0;
+  double lon = 0.0;
+};
+
 class UtmProjector {
  public:
   static absl::StatusOr<UtmProjector> Create(int zone, bool north);
@@ -28,6 +34,8 @@ class UtmProjector {
   // Easting/northing in metres. Fails (InvalidArgument) where PROJ cannot
   // project the point.
   absl::StatusOr<Point2> Forward(double lat_deg, double lon_deg) const;
+  // Degrees from easting/northing in metres (UTM, not the map's local frame).
+  absl::StatusOr<LatLon> Inverse(double easting, double northing) const;
 
   // The PROJ string of the projected CRS, e.g. "+proj=utm +zone=31 ...".
   const std::string& definition() const { return definition_; }

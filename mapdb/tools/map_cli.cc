@@ -1,1 +1,413 @@
-int main() { return 0; }
+// lanercnn-map: ingest, inspect, query, export and validate maps in a store.
+//
+//   lanercnn-map ingest   --db maps.db [--map-id ID] [--format F] [--origin LAT,LON] FILE...
+//   lanercnn-map list     --db maps.db [--json]
+//   lanercnn-map info     --db maps.db MAP_ID [--json]
+//   lanercnn-map query    --db maps.db MAP_ID (--bbox X0,Y0,X1,Y1 | --point X,Y [--radius R])
+//   lanercnn-map export   --db maps.db MAP_ID [-o FILE] [--local] [--boundaries]
+//   lanercnn-map validate --db maps.db [MAP_ID...]   (no id: every map + store integrity)
+//   lanercnn-map delete   --db maps.db MAP_ID
+//
+// Exit codes: 0 success, 1 a command failed (the message names the file and
+// element), 2 bad command line.
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_format.h"
+#include "lanercnn/mapdb/file_io.h"
+#include "lanercnn/mapdb/geojson.h"
+#include "lanercnn/mapdb/importer.h"
+#include "lanercnn/mapdb/map_store.h"
+
+namespace lanercnn::mapdb {
+namespace {
+
+int Fail(const absl::Status& status) {
+  std::cerr << "lanercnn-map: error: " << status.message() << "\n";
+  return 1;
+}
+
+nlohmann::json InfoToJson(const MapInfo& m) {
+  return {{"map_id", m.map_id},
+          {"version", m.version},
+          {"format", MapFormatName(m.format)},
+          {"source_name", m.source_name},
+          {"source_sha256", m.source_sha256},
+          {"frame",
+           {{"kind", m.frame.kind},
+            {"utm_zone", m.frame.utm_zone},
+            {"origin_x", m.frame.origin_x},
+            {"origin_y", m.frame.origin_y},
+            {"proj_definition", m.frame.proj_definition},
+            {"description", m.frame.description}}},
+          {"bbox", {m.bbox.min_x, m.bbox.min_y, m.bbox.max_x, m.bbox.max_y}},
+          {"lanes", m.lane_count},
+          {"segments", m.segment_count},
+          {"relations", m.relation_count},
+          {"inferred_relations", m.inferred_relation_count},
+          {"warnings", m.warnings},
+          {"ingested_at", m.ingested_at},
+          {"ingest_seconds", m.ingest_seconds}};
+}
+
+absl::StatusOr<std::unique_ptr<MapStore>> OpenStore(const std::string& db, bool read_only) {
+  MapStore::Options options;
+  options.read_only = read_only;
+  options.create_if_missing = !read_only;
+  return MapStore::Open(db, options);
+}
+
+// A one-line progress display: rewritten in place on a terminal, else one
+// line per stage.
+class Progress {
+ public:
+  explicit Progress(std::string file) : file_(std::move(file)), tty_(isatty(STDERR_FILENO)) {}
+  void operator()(std::string_view stage, double fraction) {
+    if (tty_) {
+      std::fprintf(stderr, "\r%s: %-18.*s %3.0f%%", file_.c_str(), static_cast<int>(stage.size()),
+                   stage.data(), 100 * fraction);
+      if (fraction >= 1.0) std::fputc('\n', stderr);
+    } else if (stage != last_) {
+      std::fprintf(stderr, "%s: %.*s\n", file_.c_str(), static_cast<int>(stage.size()),
+                   stage.data());
+    }
+    last_ = std::string(stage);
+  }
+
+ private:
+  std::string file_;
+  bool tty_;
+  std::string last_;
+};
+
+struct IngestArgs {
+  std::string map_id;
+  std::string format = "auto";
+  std::string origin;
+  std::vector<std::string> files;
+  bool verbose = false;
+};
+
+int RunIngest(const std::string& db, const IngestArgs& args) {
+  if (!args.map_id.empty() && args.files.size() != 1) {
+    std::cerr << "lanercnn-map: error: --map-id needs exactly one FILE\n";
+    return 2;
+  }
+  auto format = ParseMapFormat(args.format);
+  if (!format.ok()) return Fail(format.status());
+  ImportOptions options;
+  if (!args.origin.empty()) {
+    double lat = 0, lon = 0;
+    if (std::sscanf(args.origin.c_str(), "%lf,%lf", &lat, &lon) != 2) {
+      std::cerr << "lanercnn-map: error: --origin wants LAT,LON, got '" << args.origin << "'\n";
+      return 2;
+    }
+    options.origin_lat = lat;
+    options.origin_lon = lon;
+  }
+  auto store = OpenStore(db, false);
+  if (!store.ok()) return Fail(store.status());
+  int failures = 0;
+  for (const std::string& file : args.files) {
+    const auto start = std::chrono::steady_clock::now();
+    auto bytes = ReadFile(file);
+    if (!bytes.ok()) { ++failures; Fail(bytes.status()); continue; }
+    Progress progress(file);
+    progress("parsing", 0.0);
+    auto graph = ImportMap(*bytes, file, *format, options);
+    if (!graph.ok()) { ++failures; Fail(graph.status()); continue; }
+    IngestRequest request;
+    request.map_id = args.map_id.empty() ? FileStem(file) : args.map_id;
+    request.format = *format;
+    if (request.format == MapFormat::kUnspecified) {
+      request.format = DetectMapFormat(file, *bytes).value_or(MapFormat::kUnspecified);
+    }
+    request.source_name = file.substr(file.find_last_of('/') + 1);
+    request.source_sha256 = Sha256Hex(*bytes);
+    request.parse_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    auto info = (*store)->Ingest(request, *graph, std::ref(progress));
+    if (!info.ok()) { ++failures; Fail(info.status()); continue; }
+    std::printf(
+        "ingested %s v%lld from %s (%s): %lld lanes, %lld segments, %lld relations (%lld "
+        "inferred), %zu warnings, %.2f s\n",
+        info->map_id.c_str(), static_cast<long long>(info->version), request.source_name.c_str(),
+        std::string(MapFormatName(info->format)).c_str(), static_cast<long long>(info->lane_count),
+        static_cast<long long>(info->segment_count), static_cast<long long>(info->relation_count),
+        static_cast<long long>(info->inferred_relation_count), info->warnings.size(),
+        info->ingest_seconds);
+    const size_t shown = args.verbose ? info->warnings.size() : std::min<size_t>(3, info->warnings.size());
+    for (size_t i = 0; i < shown; ++i) std::printf("  warning: %s\n", info->warnings[i].c_str());
+    if (shown < info->warnings.size()) {
+      std::printf("  ... %zu more warnings (--verbose shows all)\n", info->warnings.size() - shown);
+    }
+  }
+  if (failures > 0 && args.files.size() > 1) {
+    std::cerr << absl::StrFormat("lanercnn-map: %d of %d files failed\n", failures,
+                                 args.files.size());
+  }
+  return failures == 0 ? 0 : 1;
+}
+
+int RunList(const std::string& db, bool json) {
+  auto store = OpenStore(db, true);
+  if (!store.ok()) return Fail(store.status());
+  auto maps = (*store)->ListMaps();
+  if (!maps.ok()) return Fail(maps.status());
+  if (json) {
+    nlohmann::json out = nlohmann::json::array();
+    for (const MapInfo& m : *maps) out.push_back(InfoToJson(m));
+    std::cout << out.dump(2) << "\n";
+    return 0;
+  }
+  std::printf("%-40s %7s %-16s %8s %9s %9s\n", "MAP", "VERSION", "FORMAT", "LANES", "SEGMENTS",
+              "RELATIONS");
+  for (const MapInfo& m : *maps) {
+    std::printf("%-40s %7lld %-16s %8lld %9lld %9lld\n", m.map_id.c_str(),
+                static_cast<long long>(m.version), std::string(MapFormatName(m.format)).c_str(),
+                static_cast<long long>(m.lane_count), static_cast<long long>(m.segment_count),
+                static_cast<long long>(m.relation_count));
+  }
+  std::printf("%zu maps\n", maps->size());
+  return 0;
+}
+
+int RunInfo(const std::string& db, const std::string& map_id, bool json) {
+  auto store = OpenStore(db, true);
+  if (!store.ok()) return Fail(store.status());
+  auto info = (*store)->GetMap(map_id);
+  if (!info.ok()) return Fail(info.status());
+  if (json) {
+    std::cout << InfoToJson(*info).dump(2) << "\n";
+    return 0;
+  }
+  const MapInfo& m = *info;
+  std::printf("map        %s (version %lld)\n", m.map_id.c_str(), static_cast<long long>(m.version));
+  std::printf("source     %s (%s, sha256 %s)\n", m.source_name.c_str(),
+              std::string(MapFormatName(m.format)).c_str(), m.source_sha256.c_str());
+  std::printf("frame      %s: %s\n", m.frame.kind.c_str(), m.frame.description.c_str());
+  if (!m.frame.proj_definition.empty()) {
+    std::printf("projection %s, origin (%.3f, %.3f)\n", m.frame.proj_definition.c_str(),
+                m.frame.origin_x, m.frame.origin_y);
+  }
+  std::printf("bbox       [%.2f, %.2f] - [%.2f, %.2f] (%.0f x %.0f m)\n", m.bbox.min_x,
+              m.bbox.min_y, m.bbox.max_x, m.bbox.max_y, m.bbox.max_x - m.bbox.min_x,
+              m.bbox.max_y - m.bbox.min_y);
+  std::printf("lanes      %lld\nsegments   %lld\nrelations  %lld (%lld inferred)\n",
+              static_cast<long long>(m.lane_count), static_cast<long long>(m.segment_count),
+              static_cast<long long>(m.relation_count),
+              static_cast<long long>(m.inferred_relation_count));
+  std::printf("ingested   %s in %.2f s\nwarnings   %zu\n", m.ingested_at.c_str(), m.ingest_seconds,
+              m.warnings.size());
+  for (const std::string& w : m.warnings) std::printf("  %s\n", w.c_str());
+  return 0;
+}
+
+bool ParseDoubles(const std::string& text, std::vector<double>& out, size_t n) {
+  out.clear();
+  size_t pos = 0;
+  while (pos <= text.size() && out.size() < n + 1) {
+    const size_t comma = text.find(',', pos);
+    const std::string part = text.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
+    char* end = nullptr;
+    const double v = std::strtod(part.c_str(), &end);
+    if (part.empty() || end != part.c_str() + part.size()) return false;
+    out.push_back(v);
+    if (comma == std::string::npos) break;
+    pos = comma + 1;
+  }
+  return out.size() == n;
+}
+
+int RunQuery(const std::string& db, const std::string& map_id, const std::string& bbox,
+             const std::string& point, double radius, bool json) {
+  Box2 box;
+  std::vector<double> v;
+  if (!bbox.empty()) {
+    if (!ParseDoubles(bbox, v, 4)) {
+      std::cerr << "lanercnn-map: error: --bbox wants X0,Y0,X1,Y1, got '" << bbox << "'\n";
+      return 2;
+    }
+    box = {v[0], v[1], v[2], v[3]};
+  } else if (!point.empty()) {
+    if (!ParseDoubles(point, v, 2)) {
+      std::cerr << "lanercnn-map: error: --point wants X,Y, got '" << point << "'\n";
+      return 2;
+    }
+    box = Box2::Around({v[0], v[1]}, radius);
+  } else {
+    std::cerr << "lanercnn-map: error: query needs --bbox or --point\n";
+    return 2;
+  }
+  auto store = OpenStore(db, true);
+  if (!store.ok()) return Fail(store.status());
+  auto segments = (*store)->QuerySegments(map_id, box);
+  if (!segments.ok()) return Fail(segments.status());
+  if (json) {
+    nlohmann::json out = nlohmann::json::array();
+    for (const StoredSegment& s : *segments) {
+      out.push_back({{"segment", s.map_index},
+                     {"lane", s.lane_source_id},
+                     {"index_in_lane", s.index_in_lane},
+                     {"start", {s.start.x, s.start.y}},
+                     {"end", {s.end.x, s.end.y}}});
+    }
+    std::cout << out.dump(2) << "\n";
+    return 0;
+  }
+  std::printf("%8s %-20s %5s %22s %22s\n", "SEGMENT", "LANE", "INDEX", "START", "END");
+  for (const StoredSegment& s : *segments) {
+    std::printf("%8d %-20s %5d %10.2f,%11.2f %10.2f,%11.2f\n", s.map_index,
+                s.lane_source_id.c_str(), s.index_in_lane, s.start.x, s.start.y, s.end.x,
+                s.end.y);
+  }
+  std::printf("%zu segments\n", segments->size());
+  return 0;
+}
+
+int RunExport(const std::string& db, const std::string& map_id, const std::string& output,
+              const GeoJsonOptions& options) {
+  auto store = OpenStore(db, true);
+  if (!store.ok()) return Fail(store.status());
+  auto info = (*store)->GetMap(map_id);
+  if (!info.ok()) return Fail(info.status());
+  auto graph = (*store)->LoadLaneGraph(map_id);
+  if (!graph.ok()) return Fail(graph.status());
+  auto text = LaneGraphToGeoJson(*info, *graph, options);
+  if (!text.ok()) return Fail(text.status());
+  if (output.empty() || output == "-") {
+    std::cout << *text << "\n";
+    return 0;
+  }
+  std::ofstream out(output, std::ios::binary);
+  out << *text << "\n";
+  if (!out) return Fail(absl::PermissionDeniedError(absl::StrFormat("%s: cannot write", output)));
+  std::fprintf(stderr, "wrote %s (%lld lanes)\n", output.c_str(),
+               static_cast<long long>(info->lane_count));
+  return 0;
+}
+
+int RunValidate(const std::string& db, std::vector<std::string> map_ids) {
+  auto store = OpenStore(db, true);
+  if (!store.ok()) return Fail(store.status());
+  bool failed = false;
+  if (map_ids.empty()) {
+    auto integrity = (*store)->CheckIntegrity();
+    if (!integrity.ok()) return Fail(integrity.status());
+    for (const std::string& p : integrity->problems) std::printf("store: error: %s\n", p.c_str());
+    failed |= !integrity->problems.empty();
+    std::printf("store %s: %s\n", db.c_str(), integrity->problems.empty() ? "ok" : "CORRUPT");
+    auto maps = (*store)->ListMaps();
+    if (!maps.ok()) return Fail(maps.status());
+    for (const MapInfo& m : *maps) map_ids.push_back(m.map_id);
+  }
+  for (const std::string& id : map_ids) {
+    auto report = (*store)->ValidateMap(id);
+    if (!report.ok()) { Fail(report.status()); failed = true; continue; }
+    for (const std::string& e : report->errors) std::printf("%s: error: %s\n", id.c_str(), e.c_str());
+    for (const std::string& w : report->warnings) std::printf("%s: warning: %s\n", id.c_str(), w.c_str());
+    std::printf(
+        "%s: %s: %lld connected parts, %lld isolated lanes, %lld lanes without successor, "
+        "%lld without predecessor\n",
+        id.c_str(), report->errors.empty() ? "ok" : "INVALID",
+        static_cast<long long>(report->connected_components),
+        static_cast<long long>(report->isolated_lanes),
+        static_cast<long long>(report->lanes_without_successor),
+        static_cast<long long>(report->lanes_without_predecessor));
+    failed |= !report->errors.empty();
+  }
+  return failed ? 1 : 0;
+}
+
+int RunDelete(const std::string& db, const std::string& map_id) {
+  auto store = OpenStore(db, false);
+  if (!store.ok()) return Fail(store.status());
+  if (auto s = (*store)->DeleteMap(map_id); !s.ok()) return Fail(s);
+  std::printf("deleted %s\n", map_id.c_str());
+  return 0;
+}
+
+}  // namespace
+}  // namespace lanercnn::mapdb
+
+int main(int argc, char** argv) {
+  using namespace lanercnn::mapdb;
+  CLI::App app{"lanercnn-map: the LaneRCNN map store (SQLite lane graphs with an R*Tree)"};
+  app.require_subcommand(1);
+  std::string db;
+  bool json = false;
+
+  IngestArgs ingest;
+  auto* ingest_cmd = app.add_subcommand("ingest", "Import map files into the store (one transaction each)");
+  ingest_cmd->add_option("--db", db, "Map store file (created if missing)")->required();
+  ingest_cmd->add_option("--map-id", ingest.map_id, "Map id (default: the file name without extensions)");
+  ingest_cmd->add_option("--format", ingest.format,
+                         "auto, lanelet2_osm, commonroad_xml, argoverse2_json or argoverse1_csv")
+      ->default_val("auto");
+  ingest_cmd->add_option("--origin", ingest.origin, "Lanelet2: geodetic origin LAT,LON of the local frame");
+  ingest_cmd->add_flag("-v,--verbose", ingest.verbose, "Print every warning");
+  ingest_cmd->add_option("files", ingest.files, "Map files (.osm, .xml, .json, .csv; .gz accepted)")
+      ->required();
+
+  auto* list_cmd = app.add_subcommand("list", "List the maps in the store");
+  list_cmd->add_option("--db", db, "Map store file")->required();
+  list_cmd->add_flag("--json", json, "Print JSON");
+
+  std::string map_id;
+  auto* info_cmd = app.add_subcommand("info", "Show one map's statistics, frame and warnings");
+  info_cmd->add_option("--db", db, "Map store file")->required();
+  info_cmd->add_option("map_id", map_id, "Map id")->required();
+  info_cmd->add_flag("--json", json, "Print JSON");
+
+  std::string bbox, point;
+  double radius = 10.0;
+  auto* query_cmd = app.add_subcommand("query", "Segments inside a box or around a point");
+  query_cmd->add_option("--db", db, "Map store file")->required();
+  query_cmd->add_option("map_id", map_id, "Map id")->required();
+  auto* bbox_opt = query_cmd->add_option("--bbox", bbox, "MIN_X,MIN_Y,MAX_X,MAX_Y in the map frame (m)");
+  query_cmd->add_option("--point", point, "X,Y in the map frame (m)")->excludes(bbox_opt);
+  query_cmd->add_option("--radius", radius, "Half-size of the box around --point (m)")->default_val(10.0);
+  query_cmd->add_flag("--json", json, "Print JSON");
+
+  std::string output;
+  GeoJsonOptions geojson;
+  auto* export_cmd = app.add_subcommand("export", "Write a map's lanes as GeoJSON");
+  export_cmd->add_option("--db", db, "Map store file")->required();
+  export_cmd->add_option("map_id", map_id, "Map id")->required();
+  export_cmd->add_option("-o,--output", output, "Output file (default: stdout)");
+  export_cmd->add_flag("--local", geojson.local_coordinates, "Local metres even for geodetic maps");
+  export_cmd->add_flag("--boundaries", geojson.include_boundaries, "Also export lane boundaries");
+
+  std::vector<std::string> validate_ids;
+  auto* validate_cmd = app.add_subcommand(
+      "validate", "Check maps for dangling references, zero-length lanes, disconnected parts");
+  validate_cmd->add_option("--db", db, "Map store file")->required();
+  validate_cmd->add_option("map_ids", validate_ids, "Maps to check (default: all, plus store integrity)");
+
+  auto* delete_cmd = app.add_subcommand("delete", "Delete a map");
+  delete_cmd->add_option("--db", db, "Map store file")->required();
+  delete_cmd->add_option("map_id", map_id, "Map id")->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  if (*ingest_cmd) return RunIngest(db, ingest);
+  if (*list_cmd) return RunList(db, json);
+  if (*info_cmd) return RunInfo(db, map_id, json);
+  if (*query_cmd) return RunQuery(db, map_id, bbox, point, radius, json);
+  if (*export_cmd) return RunExport(db, map_id, output, geojson);
+  if (*validate_cmd) return RunValidate(db, validate_ids);
+  if (*delete_cmd) return RunDelete(db, map_id);
+  return 2;
+}

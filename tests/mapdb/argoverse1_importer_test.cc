@@ -21,6 +21,9 @@ using ::lanercnn::testing::ReadTextFile;
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
 
+// absl::string_view is not std::string_view here; a std::string prints readably.
+std::string Message(const absl::Status& status) { return std::string(status.message()); }
+
 constexpr char kTiny[] = "argoverse/tiny_PIT_lane_centerlines.csv";
 constexpr char kHeader[] = "lane_id,point_idx,x,y\n";
 
@@ -113,7 +116,7 @@ TEST(Argoverse1ImporterTest, ThresholdsComeFromOptions) {
   bad.av1_neighbor_max_angle_deg = -1.0;
   auto rejected = ImportFixture(kTiny, bad);
   ASSERT_FALSE(rejected.ok());
-  EXPECT_THAT(rejected.status().message(), HasSubstr("av1_neighbor_max_angle_deg"));
+  EXPECT_THAT(Message(rejected.status()), HasSubstr("av1_neighbor_max_angle_deg"));
 }
 
 TEST(Argoverse1ImporterTest, NearestNeighbourPerSideWins) {
@@ -131,11 +134,35 @@ TEST(Argoverse1ImporterTest, NearestNeighbourPerSideWins) {
   EXPECT_THAT(of_first, ElementsAre(LaneRelation{0, 1, LaneRelationType::kLeft, true, true}));
 }
 
+TEST(Argoverse1ImporterTest, ReversingJoinIsNotASuccessor) {
+  // 2 starts where 1 ends but drives back the other way (161 deg at the joint).
+  auto graph = ImportRows("1,0,0,0\n1,1,10,0\n2,0,10,0\n2,1,0,3.5\n");
+  ASSERT_TRUE(graph.ok()) << graph.status();
+  EXPECT_TRUE(graph->relations.empty());
+  EXPECT_THAT(graph->warnings,
+              ::testing::Contains(HasSubstr("1 end-to-start joins that reverse the heading")));
+}
+
+TEST(Argoverse1ImporterTest, IntersectionLanesAreNotNeighbours) {
+  // 2 and 3 run side by side, 2 m apart, after 1 splits into them.
+  const std::string branches = "2,0,10,0\n2,1,30,0\n3,0,10,0\n3,1,12,2\n3,2,30,2\n";
+  auto split = ImportRows("1,0,0,0\n1,1,10,0\n" + branches);
+  ASSERT_TRUE(split.ok()) << split.status();
+  using T = LaneRelationType;
+  EXPECT_THAT(split->relations, ElementsAre(LaneRelation{0, 1, T::kSuccessor, true, true},
+                                            LaneRelation{0, 2, T::kSuccessor, true, true}));
+  // Without the split they are ordinary lanes, and neighbours.
+  auto alone = ImportRows(branches);
+  ASSERT_TRUE(alone.ok()) << alone.status();
+  EXPECT_THAT(alone->relations, ElementsAre(LaneRelation{0, 1, T::kLeft, true, true},
+                                            LaneRelation{1, 0, T::kRight, true, true}));
+}
+
 TEST(Argoverse1ImporterTest, BadColumnCountNamesFileAndLine) {
   auto graph = ImportFixture("argoverse/bad_columns_lane_centerlines.csv");
   ASSERT_FALSE(graph.ok());
   EXPECT_EQ(graph.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(graph.status().message(),
+  EXPECT_EQ(Message(graph.status()),
             "argoverse/bad_columns_lane_centerlines.csv: line 4: expected 4 fields "
             "(lane_id,point_idx,x,y), got 3");
 }
@@ -143,34 +170,34 @@ TEST(Argoverse1ImporterTest, BadColumnCountNamesFileAndLine) {
 TEST(Argoverse1ImporterTest, BadRowsNameLineAndField) {
   auto text = ImportRows("1,0,0,0\n1,1,abc,0\n");
   ASSERT_FALSE(text.ok());
-  EXPECT_EQ(text.status().message(), "inline.csv: line 3: field x: 'abc' is not a number");
+  EXPECT_EQ(Message(text.status()), "inline.csv: line 3: field x: 'abc' is not a number");
 
   auto nan = ImportRows("1,0,0,0\n1,1,1,nan\n");
   ASSERT_FALSE(nan.ok());
-  EXPECT_EQ(nan.status().message(), "inline.csv: line 3: field y: 'nan' is not a finite number");
+  EXPECT_EQ(Message(nan.status()), "inline.csv: line 3: field y: 'nan' is not a finite number");
 
   auto trailing = ImportRows("1,0,0,0\n1,1,1.5x,0\n");
   ASSERT_FALSE(trailing.ok());
-  EXPECT_THAT(trailing.status().message(), HasSubstr("line 3: field x: '1.5x' is not a number"));
+  EXPECT_THAT(Message(trailing.status()), HasSubstr("line 3: field x: '1.5x' is not a number"));
 
   auto index = ImportRows("1,0,0,0\n1,2,1,0\n");
   ASSERT_FALSE(index.ok());
-  EXPECT_EQ(index.status().message(),
+  EXPECT_EQ(Message(index.status()),
             "inline.csv: line 3: field point_idx: lane 1 expects point 1, got 2 (points of a lane "
             "must be numbered 0, 1, 2, ...)");
 
   auto not_int = ImportRows("1,0.5,0,0\n");
   ASSERT_FALSE(not_int.ok());
-  EXPECT_EQ(not_int.status().message(),
+  EXPECT_EQ(Message(not_int.status()),
             "inline.csv: line 2: field point_idx: '0.5' is not an integer");
 
   auto no_id = ImportRows(",0,0,0\n");
   ASSERT_FALSE(no_id.ok());
-  EXPECT_EQ(no_id.status().message(), "inline.csv: line 2: field lane_id is empty");
+  EXPECT_EQ(Message(no_id.status()), "inline.csv: line 2: field lane_id is empty");
 
   auto too_many = ImportRows("1,0,0,0,7\n");
   ASSERT_FALSE(too_many.ok());
-  EXPECT_THAT(too_many.status().message(), HasSubstr("line 2: expected 4 fields"));
+  EXPECT_THAT(Message(too_many.status()), HasSubstr("line 2: expected 4 fields"));
 }
 
 TEST(Argoverse1ImporterTest, CrlfAndDegenerateLanes) {
@@ -187,16 +214,16 @@ TEST(Argoverse1ImporterTest, CrlfAndDegenerateLanes) {
 TEST(Argoverse1ImporterTest, EmptyAndWrongFormat) {
   auto empty = ImportFixture("argoverse/empty.csv");
   ASSERT_FALSE(empty.ok());
-  EXPECT_EQ(empty.status().message(), "argoverse/empty.csv: the file is empty");
+  EXPECT_EQ(Message(empty.status()), "argoverse/empty.csv: the file is empty");
 
   auto header_only = ImportArgoverse1Csv(kHeader, "h.csv", {});
   ASSERT_FALSE(header_only.ok());
-  EXPECT_EQ(header_only.status().message(), "h.csv: the file has a header but no rows");
+  EXPECT_EQ(Message(header_only.status()), "h.csv: the file has a header but no rows");
 
   auto wrong = ImportFixture("argoverse/wrong_format.csv");
   ASSERT_FALSE(wrong.ok());
   EXPECT_EQ(wrong.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(wrong.status().message(),
+  EXPECT_THAT(Message(wrong.status()),
               HasSubstr("argoverse/wrong_format.csv: line 1: expected the header "
                         "'lane_id,point_idx,x,y'"));
 
@@ -204,7 +231,7 @@ TEST(Argoverse1ImporterTest, EmptyAndWrongFormat) {
   const std::string bytes = ReadTextFile(FixturePath("argoverse/wrong_format.csv"));
   auto detected = ImportMap(bytes, "wrong_format.csv", MapFormat::kUnspecified, {});
   ASSERT_FALSE(detected.ok());
-  EXPECT_THAT(detected.status().message(), HasSubstr("wrong_format.csv: unrecognised map format"));
+  EXPECT_THAT(Message(detected.status()), HasSubstr("wrong_format.csv: unrecognised map format"));
 }
 
 TEST(Argoverse1ImporterTest, DetectedThroughImportMap) {
@@ -251,9 +278,7 @@ TEST(Argoverse1ImporterTest, RealCityMapsImport) {
     const double coverage = static_cast<double>(covered) / static_cast<double>(n);
     EXPECT_GE(coverage, 0.95);
     EXPECT_EQ(graph->frame.description, std::string("Argoverse 1 city frame ") + city);
-    // The brief asks for < 1 s; the bound here leaves room for a loaded or
-    // unoptimised build, the printed time is the real figure.
-    EXPECT_LT(seconds, 5.0);
+    // Speed is measured by bench/mapdb_bench, never asserted in a test.
     std::cout << name << ": " << n << " lanes, " << graph->relations.size()
               << " inferred relations (" << successors << " successor, " << lefts << " left, "
               << rights << " right); " << covered << " lanes (" << 100.0 * coverage

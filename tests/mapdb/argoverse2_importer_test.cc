@@ -21,6 +21,9 @@ using ::lanercnn::testing::ReadTextFile;
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
 
+// absl::string_view is not std::string_view here; a std::string prints readably.
+std::string Message(const absl::Status& status) { return std::string(status.message()); }
+
 constexpr char kTiny[] = "argoverse/log_map_archive_tiny____PIT_city_1.json";
 
 absl::StatusOr<LaneGraph> ImportFixture(const std::string& name) {
@@ -117,17 +120,20 @@ TEST(Argoverse2ImporterTest, TruncatedJsonNamesFileAndPosition) {
   auto graph = ImportFixture(name);
   ASSERT_FALSE(graph.ok());
   EXPECT_EQ(graph.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(graph.status().message(), HasSubstr(name + ": malformed JSON at byte"));
-  EXPECT_THAT(graph.status().message(),
-              HasSubstr("(line " + std::to_string(LineOfOffset(bytes, bytes.size())) + ")"));
-  EXPECT_THAT(graph.status().message(), HasSubstr("unexpected end of input"));
+  // The file stops inside a string: nlohmann's own words, and where.
+  const std::string line = std::to_string(LineOfOffset(bytes, bytes.size()));
+  EXPECT_EQ(Message(graph.status()),
+            name + ": malformed JSON at byte " + std::to_string(bytes.size()) + " (line " + line +
+                "): parse error at line " + line +
+                ", column 43: syntax error while parsing object key - invalid string: missing "
+                "closing quote; last read: '\"'; expected string literal");
 }
 
 TEST(Argoverse2ImporterTest, NaNCoordinateNamesSegmentAndField) {
   auto graph = ImportFixture("argoverse/av2_nan_coordinate.json");
   ASSERT_FALSE(graph.ok());
   EXPECT_EQ(graph.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(graph.status().message(),
+  EXPECT_EQ(Message(graph.status()),
             "argoverse/av2_nan_coordinate.json: lane segment 101: centerline[1].x is NaN or "
             "infinite");
 }
@@ -135,22 +141,22 @@ TEST(Argoverse2ImporterTest, NaNCoordinateNamesSegmentAndField) {
 TEST(Argoverse2ImporterTest, BadCoordinatesNameSegmentAndField) {
   auto missing = ImportText(OneSegment(R"({"y": 0.0, "z": 0.0})"));
   ASSERT_FALSE(missing.ok());
-  EXPECT_EQ(missing.status().message(), "inline.json: lane segment 7: centerline[0].x is missing");
+  EXPECT_EQ(Message(missing.status()), "inline.json: lane segment 7: centerline[0].x is missing");
 
   auto text = ImportText(OneSegment(R"({"x": 0.0, "y": "north", "z": 0.0})"));
   ASSERT_FALSE(text.ok());
-  EXPECT_EQ(text.status().message(),
+  EXPECT_EQ(Message(text.status()),
             "inline.json: lane segment 7: centerline[0].y is not a number");
 
-  // Out-of-range literals parse as infinity.
+  // nlohmann refuses out-of-range literals rather than reading infinity.
   auto huge = ImportText(OneSegment(R"({"x": 1e999, "y": 0.0, "z": 0.0})"));
   ASSERT_FALSE(huge.ok());
-  EXPECT_EQ(huge.status().message(),
-            "inline.json: lane segment 7: centerline[0].x is NaN or infinite");
+  EXPECT_THAT(Message(huge.status()), HasSubstr("inline.json: malformed JSON at byte"));
+  EXPECT_THAT(Message(huge.status()), HasSubstr("number overflow parsing '1e999'"));
 
   auto not_point = ImportText(OneSegment("[0.0, 0.0]"));
   ASSERT_FALSE(not_point.ok());
-  EXPECT_THAT(not_point.status().message(), HasSubstr("centerline[0] is not an {x, y, z} object"));
+  EXPECT_THAT(Message(not_point.status()), HasSubstr("centerline[0] is not an {x, y, z} object"));
 }
 
 TEST(Argoverse2ImporterTest, BadFieldsNameSegmentAndField) {
@@ -158,7 +164,7 @@ TEST(Argoverse2ImporterTest, BadFieldsNameSegmentAndField) {
       R"({"lane_segments": {"7": {"centerline": [{"x": 0, "y": 0}, {"x": 1, "y": 0}],
           "successors": [1.5]}}})");
   ASSERT_FALSE(bad_successors.ok());
-  EXPECT_EQ(bad_successors.status().message(),
+  EXPECT_EQ(Message(bad_successors.status()),
             "inline.json: lane segment 7: successors[0] is not a lane segment id (integer or "
             "string)");
 
@@ -166,17 +172,17 @@ TEST(Argoverse2ImporterTest, BadFieldsNameSegmentAndField) {
       R"({"lane_segments": {"7": {"centerline": [{"x": 0, "y": 0}, {"x": 1, "y": 0}],
           "is_intersection": "yes"}}})");
   ASSERT_FALSE(bad_flag.ok());
-  EXPECT_EQ(bad_flag.status().message(),
+  EXPECT_EQ(Message(bad_flag.status()),
             "inline.json: lane segment 7: is_intersection is not a boolean");
 
   auto no_geometry = ImportText(R"({"lane_segments": {"7": {"lane_type": "VEHICLE"}}})");
   ASSERT_FALSE(no_geometry.ok());
-  EXPECT_THAT(no_geometry.status().message(),
+  EXPECT_THAT(Message(no_geometry.status()),
               HasSubstr("inline.json: lane segment 7: centerline is missing"));
 
   auto zero_length = ImportText(OneSegment(R"({"x": 1.0, "y": 0.0})"));
   ASSERT_FALSE(zero_length.ok());
-  EXPECT_THAT(zero_length.status().message(),
+  EXPECT_THAT(Message(zero_length.status()),
               HasSubstr("lane segment 7: centerline has zero length"));
 }
 
@@ -185,32 +191,32 @@ TEST(Argoverse2ImporterTest, NaNOutsideLanesIsStillMalformed) {
       R"({"lane_segments": {"7": {"centerline": [{"x": 0, "y": 0}, {"x": 1, "y": 0}]}},
           "drivable_areas": {"1": {"area_boundary": [{"x": NaN, "y": 0}]}}})");
   ASSERT_FALSE(graph.ok());
-  EXPECT_THAT(graph.status().message(), HasSubstr("inline.json: malformed JSON at byte"));
+  EXPECT_THAT(Message(graph.status()), HasSubstr("inline.json: malformed JSON at byte"));
 }
 
 TEST(Argoverse2ImporterTest, EmptyAndWrongFormat) {
   auto empty = ImportFixture("argoverse/empty.json");
   ASSERT_FALSE(empty.ok());
-  EXPECT_EQ(empty.status().message(), "argoverse/empty.json: the file is empty");
+  EXPECT_EQ(Message(empty.status()), "argoverse/empty.json: the file is empty");
 
   auto wrong = ImportFixture("argoverse/av2_wrong_format.json");
   ASSERT_FALSE(wrong.ok());
   EXPECT_EQ(wrong.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(wrong.status().message(),
+  EXPECT_THAT(Message(wrong.status()),
               HasSubstr("argoverse/av2_wrong_format.json: JSON has no \"lane_segments\" key"));
 
   auto array = ImportText("[1, 2, 3]");
   ASSERT_FALSE(array.ok());
-  EXPECT_THAT(array.status().message(), HasSubstr("top level is not a JSON object"));
+  EXPECT_THAT(Message(array.status()), HasSubstr("top level is not a JSON object"));
 
   auto no_lanes = ImportText(R"({"lane_segments": {}})");
   ASSERT_FALSE(no_lanes.ok());
-  EXPECT_THAT(no_lanes.status().message(), HasSubstr("\"lane_segments\" is empty"));
+  EXPECT_THAT(Message(no_lanes.status()), HasSubstr("\"lane_segments\" is empty"));
 
   // Through ImportMap the empty file is rejected by detection, with the same words.
   auto detected = ImportMap("", "empty.json", MapFormat::kUnspecified, {});
   ASSERT_FALSE(detected.ok());
-  EXPECT_THAT(detected.status().message(), HasSubstr("empty.json: the file is empty"));
+  EXPECT_THAT(Message(detected.status()), HasSubstr("empty.json: the file is empty"));
 }
 
 TEST(Argoverse2ImporterTest, GarbageNeverThrows) {

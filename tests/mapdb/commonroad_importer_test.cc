@@ -29,6 +29,9 @@ namespace {
 using ::testing::HasSubstr;
 using ::testing::StartsWith;
 
+// absl::string_view is not std::string_view in Debian's abseil; matchers want std::string.
+std::string Msg(const absl::Status& s) { return std::string(s.message()); }
+
 absl::StatusOr<LaneGraph> ImportFixture(const std::string& name) {
   auto bytes = ReadFile(lanercnn::testing::FixturePath("commonroad/" + name).string());
   if (!bytes.ok()) return bytes.status();
@@ -231,24 +234,24 @@ TEST(CommonRoadImporter, TruncatedXmlNamesFileAndLine) {
   auto g = ImportFixture("truncated_2020a.xml");
   ASSERT_FALSE(g.ok());
   EXPECT_EQ(g.status().code(), absl::StatusCode::kInvalidArgument);
-  // The file stops inside lanelet 2 on line 73.
-  EXPECT_THAT(g.status().message(), StartsWith("truncated_2020a.xml:73: XML parse error: "));
+  // The file stops inside lanelet 2 on line 74 (its last, unterminated line).
+  EXPECT_THAT(Msg(g.status()), StartsWith("truncated_2020a.xml:74: XML parse error: "));
 }
 
 TEST(CommonRoadImporter, DanglingSuccessorNamesLaneletAndRef) {
   auto g = ImportFixture("dangling_successor_2020a.xml");
   ASSERT_FALSE(g.ok());
   EXPECT_EQ(g.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(g.status().message(), StartsWith("dangling_successor_2020a.xml:44: lanelet 1: "));
-  EXPECT_THAT(g.status().message(), HasSubstr("successor ref 99"));
-  EXPECT_THAT(g.status().message(), HasSubstr("dangling"));
+  EXPECT_THAT(Msg(g.status()), StartsWith("dangling_successor_2020a.xml:44: lanelet 1: "));
+  EXPECT_THAT(Msg(g.status()), HasSubstr("successor ref 99"));
+  EXPECT_THAT(Msg(g.status()), HasSubstr("dangling"));
 }
 
 TEST(CommonRoadImporter, NanCoordinateNamesLaneletAndPoint) {
   auto g = ImportFixture("nan_coordinate_2020a.xml");
   ASSERT_FALSE(g.ok());
   EXPECT_EQ(g.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(g.status().message(),
+  EXPECT_THAT(Msg(g.status()),
               StartsWith("nan_coordinate_2020a.xml:88: lanelet 2: rightBound point 1: x 'NaN'"));
 }
 
@@ -256,27 +259,27 @@ TEST(CommonRoadImporter, EmptyFileIsAClearError) {
   auto g = ImportFixture("empty.xml");
   ASSERT_FALSE(g.ok());
   EXPECT_EQ(g.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(g.status().message(), HasSubstr("empty.xml"));
-  EXPECT_THAT(g.status().message(), HasSubstr("empty"));
+  EXPECT_THAT(Msg(g.status()), HasSubstr("empty.xml"));
+  EXPECT_THAT(Msg(g.status()), HasSubstr("empty"));
   // Called directly (format given, detection skipped) it is just as clear.
   auto direct = ImportCommonRoad("", "empty.xml", {});
   ASSERT_FALSE(direct.ok());
-  EXPECT_EQ(direct.status().message(), "empty.xml: the file is empty");
+  EXPECT_EQ(Msg(direct.status()), "empty.xml: the file is empty");
   auto blank = ImportCommonRoad(" \n\t\n", "blank.xml", {});
-  EXPECT_EQ(blank.status().message(), "blank.xml: the file is empty");
+  EXPECT_EQ(Msg(blank.status()), "blank.xml: the file is empty");
 }
 
 TEST(CommonRoadImporter, XmlThatIsNotCommonRoadIsRejected) {
   auto detected = ImportFixture("not_commonroad.xml");
   ASSERT_FALSE(detected.ok());
   EXPECT_EQ(detected.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(detected.status().message(), HasSubstr("not_commonroad.xml"));
+  EXPECT_THAT(Msg(detected.status()), HasSubstr("not_commonroad.xml"));
   const std::string bytes = lanercnn::testing::ReadTextFile(
       lanercnn::testing::FixturePath("commonroad/not_commonroad.xml"));
   auto direct = ImportMap(bytes, "not_commonroad.xml", MapFormat::kCommonRoadXml, {});
   ASSERT_FALSE(direct.ok());
   EXPECT_EQ(direct.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(direct.status().message(),
+  EXPECT_EQ(Msg(direct.status()),
             "not_commonroad.xml: root element is <scenario>, expected <commonRoad> (not a "
             "CommonRoad scenario)");
 }
@@ -288,7 +291,7 @@ TEST(CommonRoadImporter, BadCoordinatesAndShortBoundsNameTheLanelet) {
       "</leftBound><rightBound><point><x>0</x><y>-1.75</y></point><point><x>10</x></point>"
       "</rightBound></lanelet>\n"));
   ASSERT_FALSE(missing_y.ok());
-  EXPECT_THAT(missing_y.status().message(),
+  EXPECT_THAT(Msg(missing_y.status()),
               StartsWith("inline.xml:3: lanelet 7: rightBound point 1: missing <y>"));
 
   for (const char* bad : {"inf", "-inf", "1e999", "abc", "", "1.5x"}) {
@@ -298,28 +301,28 @@ TEST(CommonRoadImporter, BadCoordinatesAndShortBoundsNameTheLanelet) {
         bad, bound2)));
     ASSERT_FALSE(g.ok()) << bad;
     EXPECT_EQ(g.status().code(), absl::StatusCode::kInvalidArgument);
-    EXPECT_THAT(g.status().message(), HasSubstr("lanelet 8: leftBound point 1: x")) << bad;
+    EXPECT_THAT(Msg(g.status()), HasSubstr("lanelet 8: leftBound point 1: x")) << bad;
   }
 
   auto one_point = ImportString(Scenario(
       "<lanelet id=\"9\"><leftBound><point><x>0</x><y>1</y></point></leftBound><rightBound>" +
       bound2 + "</rightBound></lanelet>\n"));
   ASSERT_FALSE(one_point.ok());
-  EXPECT_THAT(one_point.status().message(), HasSubstr("lanelet 9: leftBound has 1 point(s)"));
+  EXPECT_THAT(Msg(one_point.status()), HasSubstr("lanelet 9: leftBound has 1 point(s)"));
 
   auto no_right = ImportString(
       Scenario("<lanelet id=\"5\"><leftBound>" + bound2 + "</leftBound></lanelet>\n"));
   ASSERT_FALSE(no_right.ok());
-  EXPECT_THAT(no_right.status().message(), HasSubstr("lanelet 5: missing <rightBound>"));
+  EXPECT_THAT(Msg(no_right.status()), HasSubstr("lanelet 5: missing <rightBound>"));
 
   auto dup = ImportString(Scenario(StraightLanelet("4", 0, 10, 0, "") +
                                    StraightLanelet("4", 10, 20, 0, "")));
   ASSERT_FALSE(dup.ok());
-  EXPECT_THAT(dup.status().message(), HasSubstr("lanelet 4: duplicate lanelet id"));
+  EXPECT_THAT(Msg(dup.status()), HasSubstr("lanelet 4: duplicate lanelet id"));
 
   auto no_lanelets = ImportString(Scenario("<location/>\n"));
   ASSERT_FALSE(no_lanelets.ok());
-  EXPECT_THAT(no_lanelets.status().message(), HasSubstr("no <lanelet>"));
+  EXPECT_THAT(Msg(no_lanelets.status()), HasSubstr("no <lanelet>"));
 }
 
 TEST(CommonRoadImporter, DanglingAdjacentAndPredecessorRefsAreErrors) {
@@ -327,8 +330,8 @@ TEST(CommonRoadImporter, DanglingAdjacentAndPredecessorRefsAreErrors) {
                           "<adjacentRight ref=\"77\" drivingDir=\"opposite\"/>"}) {
     auto g = ImportString(Scenario(StraightLanelet("1", 0, 10, 0, rel)));
     ASSERT_FALSE(g.ok()) << rel;
-    EXPECT_THAT(g.status().message(), HasSubstr("inline.xml:3: lanelet 1: ")) << rel;
-    EXPECT_THAT(g.status().message(), HasSubstr("ref 77")) << rel;
+    EXPECT_THAT(Msg(g.status()), HasSubstr("inline.xml:3: lanelet 1: ")) << rel;
+    EXPECT_THAT(Msg(g.status()), HasSubstr("ref 77")) << rel;
   }
 }
 

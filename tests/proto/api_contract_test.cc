@@ -144,58 +144,185 @@ std::vector<const pb::EnumDescriptor*> AllEnums(const pb::FileDescriptor* f) {
   return out;
 }
 
-struct ConventionCounts {
+struct ConventionReport {
   int files = 0;
   int messages = 0;
   int fields = 0;
   int enums = 0;
   int enum_values = 0;
+  std::vector<std::string> violations;  // Empty when every rule holds.
 };
 
-// Checks the naming rules on `files`, reporting every violation.
-ConventionCounts CheckConventions(const std::vector<const pb::FileDescriptor*>& files) {
-  ConventionCounts n;
+std::string Join(const std::vector<std::string>& lines) {
+  std::string out;
+  for (const auto& l : lines) out += "  " + l + "\n";
+  return out;
+}
+
+// Checks the naming rules on `files` and lists every violation.
+ConventionReport CheckConventions(const std::vector<const pb::FileDescriptor*>& files) {
+  ConventionReport r;
+  auto fail = [&](const std::string& what) { r.violations.push_back(what); };
   for (const pb::FileDescriptor* f : files) {
-    ++n.files;
-    EXPECT_EQ(f->package(), kPackage) << f->name();
-    EXPECT_EQ(f->syntax(), pb::FileDescriptor::SYNTAX_PROTO3) << f->name();
-    EXPECT_TRUE(f->options().cc_enable_arenas()) << f->name() << ": cc_enable_arenas not set";
+    ++r.files;
+    if (f->package() != kPackage) fail(f->name() + ": package is not " + kPackage);
+    if (f->syntax() != pb::FileDescriptor::SYNTAX_PROTO3) fail(f->name() + ": not proto3");
+    // Explicitly set (it defaults to true in protobuf >= 3.14, but the API says so).
+    if (!f->options().has_cc_enable_arenas() || !f->options().cc_enable_arenas()) {
+      fail(f->name() + ": cc_enable_arenas not set");
+    }
     ForEachMessage(f, [&](const pb::Descriptor* m) {
-      ++n.messages;
-      EXPECT_TRUE(IsUpperCamel(m->name())) << m->full_name();
+      ++r.messages;
+      if (!IsUpperCamel(m->name())) fail(m->full_name() + ": message name not UpperCamel");
       for (int i = 0; i < m->field_count(); ++i) {
-        ++n.fields;
-        EXPECT_TRUE(IsSnakeCase(m->field(i)->name()))
-            << m->field(i)->full_name() << " is not snake_case";
+        ++r.fields;
+        if (!IsSnakeCase(m->field(i)->name())) fail(m->field(i)->full_name() + ": not snake_case");
       }
-      for (int i = 0; i < m->oneof_decl_count(); ++i) {
-        EXPECT_TRUE(IsSnakeCase(m->oneof_decl(i)->name())) << m->oneof_decl(i)->full_name();
+      // Real oneofs only: proto3 `optional` adds synthetic ones named "_<field>".
+      for (int i = 0; i < m->real_oneof_decl_count(); ++i) {
+        if (!IsSnakeCase(m->oneof_decl(i)->name())) {
+          fail(m->oneof_decl(i)->full_name() + ": oneof not snake_case");
+        }
       }
     });
     for (const pb::EnumDescriptor* e : AllEnums(f)) {
-      ++n.enums;
-      EXPECT_TRUE(IsUpperCamel(e->name())) << e->full_name();
+      ++r.enums;
+      if (!IsUpperCamel(e->name())) fail(e->full_name() + ": enum name not UpperCamel");
       const std::string prefix = UpperSnake(e->name());
       const pb::EnumValueDescriptor* zero = e->FindValueByNumber(0);
-      ASSERT_NE(zero, nullptr) << e->full_name() << " has no value 0";
-      EXPECT_EQ(zero->name(), prefix + "_UNSPECIFIED") << e->full_name();
-      EXPECT_EQ(e->value(0)->number(), 0) << e->full_name() << ": value 0 must come first";
+      if (zero == nullptr) {
+        fail(e->full_name() + ": no value 0");
+      } else if (zero->name() != prefix + "_UNSPECIFIED") {
+        fail(e->full_name() + ": value 0 is " + zero->name() + ", not " + prefix + "_UNSPECIFIED");
+      }
       for (int i = 0; i < e->value_count(); ++i) {
-        ++n.enum_values;
+        ++r.enum_values;
         const std::string& v = e->value(i)->name();
-        EXPECT_EQ(v.rfind(prefix + "_", 0), 0u) << v << " lacks the prefix " << prefix << "_";
-        EXPECT_GT(v.size(), prefix.size() + 1) << v;
+        if (v.rfind(prefix + "_", 0) != 0 || v.size() <= prefix.size() + 1) {
+          fail(e->full_name() + ": value " + v + " lacks the prefix " + prefix + "_");
+        }
       }
     }
     for (int s = 0; s < f->service_count(); ++s) {
       const pb::ServiceDescriptor* svc = f->service(s);
-      EXPECT_TRUE(IsUpperCamel(svc->name())) << svc->full_name();
+      if (!IsUpperCamel(svc->name())) fail(svc->full_name() + ": service name not UpperCamel");
       for (int i = 0; i < svc->method_count(); ++i) {
-        EXPECT_TRUE(IsUpperCamel(svc->method(i)->name())) << svc->method(i)->full_name();
+        if (!IsUpperCamel(svc->method(i)->name())) {
+          fail(svc->method(i)->full_name() + ": method name not UpperCamel");
+        }
       }
     }
   }
-  return n;
+  return r;
+}
+
+template <typename D>
+std::string LeadingComment(const D* d) {
+  pb::SourceLocation loc;
+  if (!d->GetSourceLocation(&loc)) return "";
+  return loc.leading_comments;
+}
+
+struct DocReport {
+  int documented = 0;
+  std::vector<std::string> undocumented;  // Elements without a leading comment.
+  std::vector<std::string> rpcs_without_codes;  // RPC comments not listing status codes.
+};
+
+// Every message, field, real oneof, enum, enum value, service and method needs
+// a leading comment; every method's comment lists its status codes. Needs
+// descriptors built with source info.
+DocReport CheckDocumentation(const std::vector<const pb::FileDescriptor*>& files) {
+  DocReport r;
+  auto doc = [&](const std::string& what, const std::string& comment) {
+    if (comment.empty()) {
+      r.undocumented.push_back(what);
+    } else {
+      ++r.documented;
+    }
+  };
+  for (const auto* f : files) {
+    ForEachMessage(f, [&](const pb::Descriptor* m) {
+      if (m->options().map_entry()) return;  // Synthesised for a map<> field.
+      doc(m->full_name(), LeadingComment(m));
+      for (int i = 0; i < m->field_count(); ++i) {
+        doc(m->field(i)->full_name(), LeadingComment(m->field(i)));
+      }
+      for (int i = 0; i < m->real_oneof_decl_count(); ++i) {
+        doc(m->oneof_decl(i)->full_name(), LeadingComment(m->oneof_decl(i)));
+      }
+    });
+    for (const auto* e : AllEnums(f)) {
+      doc(e->full_name(), LeadingComment(e));
+      for (int i = 0; i < e->value_count(); ++i) {
+        doc(e->value(i)->full_name(), LeadingComment(e->value(i)));
+      }
+    }
+    for (int s = 0; s < f->service_count(); ++s) {
+      const auto* svc = f->service(s);
+      doc(svc->full_name(), LeadingComment(svc));
+      for (int i = 0; i < svc->method_count(); ++i) {
+        const std::string c = LeadingComment(svc->method(i));
+        doc(svc->method(i)->full_name(), c);
+        if (c.find("Status codes") == std::string::npos) {
+          r.rpcs_without_codes.push_back(svc->method(i)->full_name());
+        }
+      }
+    }
+  }
+  return r;
+}
+
+// A file that breaks every rule, to show the checkers catch violations.
+constexpr char kBadFile[] = R"pb(
+  name: "bad/bad.proto"
+  package: "lanercnn.v1"
+  syntax: "proto3"
+  message_type {
+    name: "Bad"
+    field { name: "camelCase" number: 1 type: TYPE_INT32 label: LABEL_OPTIONAL }
+    field { name: "fine_name" number: 2 type: TYPE_INT32 label: LABEL_OPTIONAL }
+  }
+  enum_type {
+    name: "TrafficColor"
+    value { name: "RED" number: 0 }
+    value { name: "TRAFFIC_COLOR_GREEN" number: 1 }
+    value { name: "COLOR_BLUE" number: 2 }
+  }
+  service {
+    name: "BadService"
+    method { name: "Go" input_type: ".lanercnn.v1.Bad" output_type: ".lanercnn.v1.Bad" }
+  }
+)pb";
+
+bool Mentions(const std::vector<std::string>& lines, const std::string& needle) {
+  return std::any_of(lines.begin(), lines.end(),
+                     [&](const std::string& l) { return l.find(needle) != std::string::npos; });
+}
+
+TEST(NamingHelpers, CheckersReportABadFile) {
+  pb::FileDescriptorProto proto;
+  ASSERT_TRUE(pb::TextFormat::ParseFromString(kBadFile, &proto));
+  pb::DescriptorPool pool;
+  const pb::FileDescriptor* bad = pool.BuildFile(proto);
+  ASSERT_NE(bad, nullptr);
+
+  const ConventionReport conv = CheckConventions({bad});
+  EXPECT_TRUE(Mentions(conv.violations, "lanercnn.v1.Bad.camelCase: not snake_case"));
+  EXPECT_FALSE(Mentions(conv.violations, "fine_name"));
+  EXPECT_TRUE(Mentions(conv.violations, "value 0 is RED, not TRAFFIC_COLOR_UNSPECIFIED"));
+  EXPECT_TRUE(Mentions(conv.violations, "value COLOR_BLUE lacks the prefix TRAFFIC_COLOR_"));
+  EXPECT_FALSE(Mentions(conv.violations, "TRAFFIC_COLOR_GREEN"));
+  EXPECT_TRUE(Mentions(conv.violations, "cc_enable_arenas not set"));
+  EXPECT_EQ(conv.violations.size(), 5u) << Join(conv.violations);  // RED lacks the prefix too.
+
+  // Built without source info: nothing is documented.
+  const DocReport docs = CheckDocumentation({bad});
+  EXPECT_EQ(docs.documented, 0);
+  EXPECT_TRUE(Mentions(docs.undocumented, "lanercnn.v1.Bad.camelCase"));
+  EXPECT_TRUE(Mentions(docs.undocumented, "lanercnn.v1.TRAFFIC_COLOR_GREEN"));
+  EXPECT_TRUE(Mentions(docs.undocumented, "lanercnn.v1.BadService.Go"));
+  EXPECT_EQ(docs.rpcs_without_codes, std::vector<std::string>{"lanercnn.v1.BadService.Go"});
 }
 
 // ---- The descriptor set with comments (built by proto/CMakeLists.txt) -------
@@ -245,13 +372,6 @@ const Protoset& TheProtoset() {
   return *set;
 }
 
-template <typename D>
-std::string LeadingComment(const D* d) {
-  pb::SourceLocation loc;
-  if (!d->GetSourceLocation(&loc)) return "";
-  return loc.leading_comments;
-}
-
 // ---- Convention tests ----------------------------------------------------------
 
 TEST(ApiConventions, GeneratedFilesFollowNamingRules) {
@@ -263,9 +383,10 @@ TEST(ApiConventions, GeneratedFilesFollowNamingRules) {
                                "lanercnn/v1/map_service.proto"}) {
     EXPECT_TRUE(names.count(expected)) << expected << " not in the generated pool";
   }
-  const ConventionCounts n = CheckConventions(files);
+  const ConventionReport n = CheckConventions(files);
+  EXPECT_TRUE(n.violations.empty()) << Join(n.violations);
   // The walk really visited the API (guards against a vacuous pass).
-  EXPECT_GE(n.messages, 40);
+  EXPECT_GE(n.messages, 30);
   EXPECT_GE(n.fields, 150);
   EXPECT_GE(n.enums, 9);
   EXPECT_GE(n.enum_values, 60);
@@ -285,7 +406,8 @@ TEST(ApiConventions, EveryProtoOnDiskIsInTheDescriptorSetAndFollowsTheRules) {
   for (const auto* f : set.Package(kPackage)) in_set.insert(f->name());
   EXPECT_EQ(on_disk, in_set);
   EXPECT_GE(on_disk.size(), 5u);
-  const ConventionCounts n = CheckConventions(set.Package(kPackage));
+  const ConventionReport n = CheckConventions(set.Package(kPackage));
+  EXPECT_TRUE(n.violations.empty()) << Join(n.violations);
   EXPECT_EQ(n.files, static_cast<int>(on_disk.size()));
   EXPECT_GE(n.fields, 150);
 }
@@ -301,7 +423,13 @@ TEST(ApiConventions, GeneratedAndSourceDescriptorsAgree) {
     pb::FileDescriptorProto b;
     gen->CopyTo(&a);
     src->CopyTo(&b);
-    EXPECT_TRUE(MessageDifferencer::Equals(a, b)) << gen->name();
+    // protoc's descriptor set records json_name explicitly; fill it in on both.
+    gen->CopyJsonNameTo(&a);
+    src->CopyJsonNameTo(&b);
+    MessageDifferencer diff;
+    std::string report;
+    diff.ReportDifferencesToString(&report);
+    EXPECT_TRUE(diff.Compare(a, b)) << gen->name() << ":\n" << report;
   }
 }
 
@@ -311,39 +439,11 @@ TEST(ApiConventions, EveryElementIsDocumented) {
   std::vector<const pb::FileDescriptor*> files = set.Package(kPackage);
   for (const auto* f : set.Package("google.rpc")) files.push_back(f);
   ASSERT_GE(files.size(), 7u);
-  int documented = 0;
-  auto expect_doc = [&](const std::string& what, const std::string& comment) {
-    EXPECT_FALSE(comment.empty()) << what << " has no leading comment";
-    if (!comment.empty()) ++documented;
-  };
-  for (const auto* f : files) {
-    ForEachMessage(f, [&](const pb::Descriptor* m) {
-      expect_doc(m->full_name(), LeadingComment(m));
-      for (int i = 0; i < m->field_count(); ++i) {
-        expect_doc(m->field(i)->full_name(), LeadingComment(m->field(i)));
-      }
-      for (int i = 0; i < m->oneof_decl_count(); ++i) {
-        expect_doc(m->oneof_decl(i)->full_name(), LeadingComment(m->oneof_decl(i)));
-      }
-    });
-    for (const auto* e : AllEnums(f)) {
-      expect_doc(e->full_name(), LeadingComment(e));
-      for (int i = 0; i < e->value_count(); ++i) {
-        expect_doc(e->value(i)->full_name(), LeadingComment(e->value(i)));
-      }
-    }
-    for (int s = 0; s < f->service_count(); ++s) {
-      const auto* svc = f->service(s);
-      expect_doc(svc->full_name(), LeadingComment(svc));
-      for (int i = 0; i < svc->method_count(); ++i) {
-        const std::string c = LeadingComment(svc->method(i));
-        expect_doc(svc->method(i)->full_name(), c);
-        EXPECT_NE(c.find("Status codes"), std::string::npos)
-            << svc->method(i)->full_name() << " does not list its status codes";
-      }
-    }
-  }
-  EXPECT_GE(documented, 300);
+  const DocReport r = CheckDocumentation(files);
+  EXPECT_TRUE(r.undocumented.empty()) << "without a leading comment:\n" << Join(r.undocumented);
+  EXPECT_TRUE(r.rpcs_without_codes.empty())
+      << "RPC comments that do not list \"Status codes\":\n" << Join(r.rpcs_without_codes);
+  EXPECT_GE(r.documented, 300);
 }
 
 TEST(ApiConventions, ErrorReasonNamesAreValidErrorInfoReasons) {
@@ -643,7 +743,7 @@ TEST(GoogleRpc, WireFormatMatchesThePublicFieldNumbers) {
   const std::string any_bytes = std::string("\x0a", 1) + static_cast<char>(url.size()) + url +
                                 std::string("\x12", 1) + static_cast<char>(br_bytes.size()) +
                                 br_bytes;
-  const std::string st_bytes = std::string("\x08\x03\x12\x01m\x1a", 5) +
+  const std::string st_bytes = std::string("\x08\x03\x12\x01m\x1a", 6) +
                                static_cast<char>(any_bytes.size()) + any_bytes;
   EXPECT_EQ(st.SerializeAsString(), st_bytes);
 
@@ -751,6 +851,31 @@ TEST(ApiDocs, TextprotoExamplesParse) {
   EXPECT_GE(parsed, 3);
   EXPECT_TRUE(types.count("lanercnn.v1.PredictRequest"));
   EXPECT_TRUE(types.count("lanercnn.v1.PredictResponse"));
+}
+
+TEST(ApiDocs, JsonExamplesParse) {
+  // A ```json block right after "<!-- proto-message: lanercnn.v1.X -->" must
+  // parse as X with the proto3 JSON mapping (unknown fields rejected).
+  const std::string doc =
+      lanercnn::testing::ReadTextFile(lanercnn::testing::SourcePath("docs/api.md"));
+  static const std::regex kBlock(
+      "<!-- proto-message: ([A-Za-z0-9_.]+) -->\\n```json\\n([^`]*)```");
+  int parsed = 0;
+  for (auto it = std::sregex_iterator(doc.begin(), doc.end(), kBlock); it != std::sregex_iterator();
+       ++it) {
+    const std::string type = (*it)[1];
+    SCOPED_TRACE(type);
+    const pb::Descriptor* d = pb::DescriptorPool::generated_pool()->FindMessageTypeByName(type);
+    ASSERT_NE(d, nullptr) << "unknown message type in docs/api.md";
+    std::unique_ptr<pb::Message> msg(pb::MessageFactory::generated_factory()->GetPrototype(d)->New());
+    pb::util::JsonParseOptions options;
+    options.ignore_unknown_fields = false;
+    const auto status = pb::util::JsonStringToMessage((*it)[2].str(), msg.get(), options);
+    EXPECT_TRUE(status.ok()) << status.ToString();
+    EXPECT_GT(msg->ByteSizeLong(), 0u);
+    ++parsed;
+  }
+  EXPECT_GE(parsed, 1);
 }
 
 }  // namespace

@@ -19,8 +19,8 @@ absl::StatusOr<std::string> ReadFile(const std::string& path);
 // returns it unchanged. `name` is used in error messages.
 absl::StatusOr<std::string> MaybeGunzip(std::string bytes, std::string_view name);
 
-// The file's name without directories and without ".gz" and one further
-// extension, e.g. "/a/DR_USA.osm" -> "DR_USA", "x.cr.xml.gz" -> "x.cr".
+// The file's name without directories, ".gz" and one further extension (and
+// CommonRoad's ".cr"): "/a/DR_USA.osm" -> "DR_USA", "x.cr.xml.gz" -> "x".
 std::string FileStem(std::string_view path);
 
 // 1-based line number of byte `offset` in `text` (for parser errors).
