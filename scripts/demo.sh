@@ -13,7 +13,7 @@ mkdir -p out
 rm -f out/demo.db out/demo.db-wal out/demo.db-shm
 "$map_tool" ingest --db out/demo.db data/demo_intersection.osm
 "$map_tool" info --db out/demo.db demo_intersection
-"$map_tool" query --db out/demo.db demo_intersection --point 0,0 --radius 4
+"$map_tool" query --db out/demo.db demo_intersection --point 0,0 --radius 2
 "$map_tool" validate --db out/demo.db
 "$map_tool" export --db out/demo.db demo_intersection -o out/demo_intersection.geojson
 echo "demo: open out/demo_intersection.geojson in geojson.io or QGIS to see the lanes"

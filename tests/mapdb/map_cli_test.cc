@@ -118,6 +118,58 @@ TEST_F(MapCliTest, BadInputFailsNamesTheFileAndKeepsTheStore) {
   EXPECT_EQ(RunCli("validate --db " + db_).exit_code, 0);
 }
 
+// Every importer's bad fixtures fail under an id that already holds a good
+// map; the error names the file, and the good map stays exactly as it was.
+TEST_F(MapCliTest, BadFixturesOfEveryFormatLeaveTheGoodMapIntact) {
+  ASSERT_EQ(RunCli("ingest --db " + db_ + " --map-id m " + Demo()).exit_code, 0);
+  const std::string before = RunCli("info --db " + db_ + " m --json").output;
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"lanelet2/truncated.osm", "truncated.osm:"},
+      {"lanelet2/dangling_way.osm", "dangling_way.osm"},
+      {"lanelet2/dangling_node.osm", "dangling_node.osm"},
+      {"lanelet2/bad_lat.osm", "bad_lat.osm"},
+      {"lanelet2/empty.osm", "empty.osm"},
+      {"commonroad/truncated_2020a.xml", "truncated_2020a.xml:"},
+      {"commonroad/dangling_successor_2020a.xml", "dangling_successor_2020a.xml"},
+      {"commonroad/nan_coordinate_2020a.xml", "nan_coordinate_2020a.xml"},
+      {"commonroad/not_commonroad.xml", "not_commonroad.xml"},
+      {"argoverse/av2_truncated.json", "av2_truncated.json"},
+      {"argoverse/av2_nan_coordinate.json", "av2_nan_coordinate.json"},
+      {"argoverse/bad_columns_lane_centerlines.csv", "bad_columns_lane_centerlines.csv"},
+      {"argoverse/empty.csv", "empty.csv"},
+  };
+  for (const auto& [fixture, expected] : cases) {
+    const RunResult r =
+        RunCli("ingest --db " + db_ + " --map-id m " + testing::FixturePath(fixture).string());
+    EXPECT_EQ(r.exit_code, 1) << fixture << ": " << r.output;
+    EXPECT_THAT(r.output, HasSubstr(expected)) << fixture;
+    EXPECT_THAT(r.output, HasSubstr("error:")) << fixture;
+  }
+  EXPECT_EQ(RunCli("info --db " + db_ + " m --json").output, before);
+  const RunResult v = RunCli("validate --db " + db_);
+  EXPECT_EQ(v.exit_code, 0) << v.output;
+}
+
+// Good fixtures of every format go file -> store -> GeoJSON with one feature per lane.
+TEST_F(MapCliTest, EveryFormatRoundTripsToGeoJson) {
+  for (const std::string fixture :
+       {"lanelet2/tiny.osm", "commonroad/tiny_2020a.xml", "commonroad/tiny_2018b.xml",
+        "argoverse/log_map_archive_tiny____PIT_city_1.json",
+        "argoverse/tiny_PIT_lane_centerlines.csv"}) {
+    const RunResult ingest =
+        RunCli("ingest --db " + db_ + " --map-id m " + testing::FixturePath(fixture).string());
+    ASSERT_EQ(ingest.exit_code, 0) << fixture << ": " << ingest.output;
+    const auto info = nlohmann::json::parse(RunCli("info --db " + db_ + " m --json").output);
+    const RunResult exported = RunCli("export --db " + db_ + " m");
+    ASSERT_EQ(exported.exit_code, 0) << exported.output;
+    const auto geo = nlohmann::json::parse(exported.output);
+    EXPECT_EQ(geo["features"].size(), info["lanes"].get<size_t>()) << fixture;
+    size_t successors = 0;
+    for (const auto& f : geo["features"]) successors += f["properties"]["successors"].size();
+    EXPECT_LE(successors, info["relations"].get<size_t>()) << fixture;
+  }
+}
+
 TEST_F(MapCliTest, UsageErrorsExitWithTwo) {
   EXPECT_EQ(RunCli("").exit_code, 2);
   EXPECT_EQ(RunCli("query --db " + db_ + " m --bbox 1,2,3").exit_code, 2);
