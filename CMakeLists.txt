@@ -43,6 +43,8 @@ find_package(OpenSSL REQUIRED)
 # ---- Modules (dependencies point down DESIGN.md's table) ------------------------
 add_subdirectory(proto)
 add_subdirectory(mapdb)
+add_subdirectory(scenes)
+add_subdirectory(eval)
 
 if(LANERCNN_BUILD_TESTS)
   enable_testing()
