@@ -1,0 +1,147 @@
+#include "lanercnn/scenes/windows.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <random>
+
+#include "absl/strings/str_format.h"
+
+namespace lanercnn::scenes {
+
+namespace {
+
+// FNV-1a, so the per-track shuffle does not depend on std::hash's
+// implementation.
+uint64_t Fnv1a(std::string_view s, uint64_t h = 1469598103934665603ull) {
+  for (unsigned char c : s) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+// One actor's states indexed by scene frame.
+struct FramedTrack {
+  const Actor* actor = nullptr;
+  int64_t first_frame = 0;
+  std::vector<const ActorState*> by_frame;  // nullptr where missing.
+
+  const ActorState* At(int64_t frame) const {
+    const int64_t i = frame - first_frame;
+    return i >= 0 && i < static_cast<int64_t>(by_frame.size()) ? by_frame[i] : nullptr;
+  }
+  bool ValidOver(int64_t from, int64_t to) const {
+    for (int64_t f = from; f <= to; ++f) {
+      if (At(f) == nullptr) return false;
+    }
+    return true;
+  }
+};
+
+}  // namespace
+
+std::vector<Window> MakeWindows(const Scene& scene, const WindowOptions& options) {
+  std::vector<Window> windows;
+  if (scene.actors.empty() || options.past_steps < 1 || options.future_steps < 0 ||
+      options.stride_steps < 1) {
+    return windows;
+  }
+  double t0 = INFINITY;
+  for (const Actor& a : scene.actors) {
+    if (!a.states.empty()) t0 = std::min(t0, a.states.front().t);
+  }
+  const double dt = options.dt;
+  std::vector<FramedTrack> tracks;
+  tracks.reserve(scene.actors.size());
+  int64_t last_frame = 0;
+  for (const Actor& a : scene.actors) {
+    FramedTrack ft;
+    ft.actor = &a;
+    for (const ActorState& s : a.states) {
+      const double exact = (s.t - t0) / dt;
+      const int64_t frame = std::llround(exact);
+      if (std::abs(exact - static_cast<double>(frame)) > options.grid_tolerance) continue;
+      if (ft.by_frame.empty()) ft.first_frame = frame;
+      const int64_t i = frame - ft.first_frame;
+      if (i < 0) continue;
+      if (i >= static_cast<int64_t>(ft.by_frame.size())) ft.by_frame.resize(i + 1, nullptr);
+      if (ft.by_frame[i] == nullptr) ft.by_frame[i] = &s;
+    }
+    if (ft.by_frame.empty()) continue;
+    last_frame = std::max(last_frame, ft.first_frame + static_cast<int64_t>(ft.by_frame.size()) - 1);
+    tracks.push_back(std::move(ft));
+  }
+
+  const int past = options.past_steps;
+  const int future = options.future_steps;
+  std::vector<std::string> focal(scene.focal_actor_ids.begin(), scene.focal_actor_ids.end());
+  std::sort(focal.begin(), focal.end());
+  auto is_target_kind = [&](const Actor& a) {
+    switch (options.targets) {
+      case TargetRule::kVehiclesFullyObserved: return IsVehicleType(a.type);
+      case TargetRule::kFocalOnly: return std::binary_search(focal.begin(), focal.end(), a.id);
+      case TargetRule::kAllFullyObserved: return true;
+    }
+    return false;
+  };
+
+  // Candidate (present frame -> target track indices).
+  std::map<int64_t, std::vector<size_t>> targets_at;
+  for (size_t ti = 0; ti < tracks.size(); ++ti) {
+    const FramedTrack& ft = tracks[ti];
+    if (!is_target_kind(*ft.actor)) continue;
+    std::vector<int64_t> presents;
+    for (int64_t present = past - 1; present + future <= last_frame; present += options.stride_steps) {
+      if (ft.ValidOver(present - past + 1, present + future)) presents.push_back(present);
+    }
+    if (options.max_windows_per_track > 0 &&
+        static_cast<int>(presents.size()) > options.max_windows_per_track) {
+      std::mt19937_64 rng(Fnv1a(ft.actor->id, Fnv1a(scene.recording_id, options.seed + 1)));
+      std::shuffle(presents.begin(), presents.end(), rng);
+      presents.resize(options.max_windows_per_track);
+      std::sort(presents.begin(), presents.end());
+    }
+    for (int64_t p : presents) targets_at[p].push_back(ti);
+  }
+
+  for (const auto& [present, target_tracks] : targets_at) {
+    Window w;
+    w.id = absl::StrFormat("%s@%d", scene.recording_id, present);
+    w.source = scene.source;
+    w.recording_id = scene.recording_id;
+    w.map_id = scene.map_id;
+    w.present_frame = present;
+    w.present_time = t0 + static_cast<double>(present) * dt;
+    w.past_steps = past;
+    w.future_steps = future;
+    w.dt = dt;
+    std::vector<size_t> order = target_tracks;
+    for (size_t ti = 0; ti < tracks.size(); ++ti) {
+      if (tracks[ti].At(present) != nullptr &&
+          std::find(target_tracks.begin(), target_tracks.end(), ti) == target_tracks.end()) {
+        order.push_back(ti);
+      }
+    }
+    for (size_t k = 0; k < order.size(); ++k) {
+      const FramedTrack& ft = tracks[order[k]];
+      WindowTrack t;
+      t.id = ft.actor->id;
+      t.type = ft.actor->type;
+      t.length = ft.actor->length;
+      t.width = ft.actor->width;
+      t.steps.resize(past + future);
+      for (int i = 0; i < past + future; ++i) {
+        const ActorState* s = ft.At(present - past + 1 + i);
+        if (s == nullptr) continue;
+        t.steps[i] = {true, s->x, s->y, s->heading, s->vx, s->vy};
+      }
+      w.tracks.push_back(std::move(t));
+      if (k < target_tracks.size()) w.target_indices.push_back(static_cast<int>(k));
+    }
+    windows.push_back(std::move(w));
+  }
+  return windows;
+}
+
+}  // namespace lanercnn::scenes

@@ -1,0 +1,128 @@
+#include "lanercnn/scenes/windows.h"
+
+#include <set>
+
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+
+namespace lanercnn::scenes {
+namespace {
+
+Actor Track(const std::string& id, ActorType type, int first_frame, int last_frame,
+            std::set<int> missing = {}) {
+  Actor a;
+  a.id = id;
+  a.type = type;
+  for (int f = first_frame; f <= last_frame; ++f) {
+    if (missing.count(f)) continue;
+    a.states.push_back({0.1 * f, 1.0 * f, 2.0, 0.0, 10.0, 0.0});
+  }
+  return a;
+}
+
+Scene MakeScene() {
+  Scene s;
+  s.source = "test";
+  s.recording_id = "rec";
+  s.map_id = "map";
+  s.actors.push_back(Track("car", ActorType::kVehicle, 0, 99));         // frames 0..99
+  s.actors.push_back(Track("late", ActorType::kTruck, 30, 99));         // starts at 30
+  s.actors.push_back(Track("holey", ActorType::kVehicle, 0, 99, {55})); // one missing frame
+  s.actors.push_back(Track("walker", ActorType::kPedestrian, 0, 99));
+  return s;
+}
+
+TEST(MakeWindowsTest, PresentsEveryStrideWithFullyObservedVehicleTargets) {
+  const std::vector<Window> w = MakeWindows(MakeScene(), {});
+  // Presents 19, 29, ..., 69 (69 + 30 = 99 is the last frame).
+  ASSERT_EQ(w.size(), 6u);
+  EXPECT_EQ(w[0].present_frame, 19);
+  EXPECT_EQ(w.back().present_frame, 69);
+  EXPECT_EQ(w[0].id, "rec@19");
+  EXPECT_NEAR(w[0].present_time, 1.9, 1e-12);
+  // At 19: car and holey are targets (holey's gap at 55 is outside 0..49); walker is context.
+  ASSERT_EQ(w[0].target_indices.size(), 2u);
+  EXPECT_EQ(w[0].tracks[0].id, "car");
+  EXPECT_EQ(w[0].tracks[1].id, "holey");
+  EXPECT_EQ(w[0].tracks.size(), 3u) << "late is not observed at frame 19";
+  // At 49, late (from 30) is fully observed from 30..79; holey misses 55.
+  const Window& w49 = w[3];
+  ASSERT_EQ(w49.present_frame, 49);
+  std::vector<std::string> targets;
+  for (int i : w49.target_indices) targets.push_back(w49.tracks[i].id);
+  EXPECT_THAT(targets, ::testing::ElementsAre("car", "late"));
+  const WindowTrack& holey = w49.tracks[2];
+  EXPECT_EQ(holey.id, "holey");
+  EXPECT_FALSE(holey.steps[55 - 30].valid);
+  EXPECT_TRUE(holey.steps[54 - 30].valid);
+}
+
+TEST(MakeWindowsTest, TrackStepsLineUpWithTheGrid) {
+  const std::vector<Window> w = MakeWindows(MakeScene(), {});
+  const WindowTrack& car = w[0].tracks[0];
+  ASSERT_EQ(car.steps.size(), 50u);
+  EXPECT_DOUBLE_EQ(car.steps[0].x, 0.0);
+  EXPECT_DOUBLE_EQ(w[0].present(car).x, 19.0);
+  EXPECT_DOUBLE_EQ(car.steps[49].x, 49.0);
+  EXPECT_EQ(car.steps[49].vx, 10.0);
+}
+
+TEST(MakeWindowsTest, JitteredTimestampsSnapToTheGrid) {
+  Scene s = MakeScene();
+  for (ActorState& st : s.actors[0].states) st.t += 0.02;  // within 0.3 dt
+  const std::vector<Window> w = MakeWindows(s, {});
+  ASSERT_FALSE(w.empty());
+  EXPECT_EQ(w[0].tracks[0].id, "car");
+  for (ActorState& st : s.actors[0].states) st.t += 0.03;  // now 0.05 = 0.5 dt off
+  const std::vector<Window> off = MakeWindows(s, {});
+  for (const Window& x : off) {
+    for (int i : x.target_indices) EXPECT_NE(x.tracks[i].id, "car");
+  }
+}
+
+TEST(MakeWindowsTest, PerTrackCapIsDeterministicAndSeeded) {
+  WindowOptions o;
+  o.max_windows_per_track = 2;
+  o.seed = 7;
+  auto presents_of = [](const std::vector<Window>& ws, const std::string& id) {
+    std::vector<int64_t> p;
+    for (const Window& w : ws)
+      for (int i : w.target_indices)
+        if (w.tracks[i].id == id) p.push_back(w.present_frame);
+    return p;
+  };
+  const auto a = MakeWindows(MakeScene(), o);
+  const auto b = MakeWindows(MakeScene(), o);
+  EXPECT_EQ(presents_of(a, "car"), presents_of(b, "car"));
+  EXPECT_EQ(presents_of(a, "car").size(), 2u);
+  EXPECT_EQ(presents_of(a, "late").size(), 2u);
+  // Some seed picks a different pair for "car" (6 candidates, 15 pairs).
+  bool differs = false;
+  for (uint64_t seed = 8; seed < 40 && !differs; ++seed) {
+    o.seed = seed;
+    differs = presents_of(MakeWindows(MakeScene(), o), "car") != presents_of(a, "car");
+  }
+  EXPECT_TRUE(differs);
+}
+
+TEST(MakeWindowsTest, FocalOnlyAndConfigurablePast) {
+  Scene s = MakeScene();
+  s.focal_actor_ids = {"late"};
+  WindowOptions o;
+  o.targets = TargetRule::kFocalOnly;
+  o.past_steps = 10;  // the INTERACTION benchmark's 1 s
+  const auto w = MakeWindows(s, o);
+  ASSERT_FALSE(w.empty());
+  EXPECT_EQ(w[0].present_frame, 39);  // 30 + 10 - 1, on the stride grid 9, 19, 29, 39
+  for (const Window& x : w) {
+    ASSERT_EQ(x.target_indices.size(), 1u);
+    EXPECT_EQ(x.tracks[0].id, "late");
+    EXPECT_EQ(x.tracks[0].steps.size(), 40u);
+  }
+  o.targets = TargetRule::kAllFullyObserved;
+  const auto all = MakeWindows(MakeScene(), o);
+  EXPECT_EQ(all[0].target_indices.size(), 3u) << "car, holey and walker";
+}
+
+}  // namespace
+}  // namespace lanercnn::scenes
