@@ -1,0 +1,66 @@
+// Train/val splits by whole recording, kept as file lists in the repository.
+//
+// scenes/splits/<source>.txt holds one line per recording: "<split> <recording id>",
+// split = train | val, '#' starts a comment. The files are the source of
+// truth: MakeSplitFile() wrote them once with the rule below, and they are
+// committed so the split never moves when data or code change. A recording
+// absent from its file is in neither split (and reported by the tools).
+//
+// The rule (docs/scenes.md): recordings are grouped into split units that
+// must not be separated (one recording, or the windows cut from one), units
+// are sorted by name within each stratum (INTERACTION: per location), and
+// every fifth unit, starting with the third, goes to val; a stratum with a
+// single unit goes to val.
+#ifndef LANERCNN_SCENES_SPLITS_H_
+#define LANERCNN_SCENES_SPLITS_H_
+
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "absl/status/statusor.h"
+
+namespace lanercnn::scenes {
+
+enum class Split : int { kTrain = 0, kVal = 1, kAll = 2 };
+std::string_view SplitName(Split s);
+absl::StatusOr<Split> ParseSplit(std::string_view name);
+
+// The unit a recording belongs to for splitting, and the stratum it is
+// balanced within. `source` is a dataset source name ("interaction", "sind", ...).
+struct SplitUnit {
+  std::string stratum;
+  std::string unit;
+};
+SplitUnit SplitUnitOf(std::string_view source, std::string_view recording_id);
+
+// The rule above applied to `recording_ids`: recording id -> kTrain / kVal.
+std::map<std::string, Split> AssignSplits(std::string_view source,
+                                          const std::vector<std::string>& recording_ids);
+
+// The text of scenes/splits/<source>.txt for `assignment`.
+std::string MakeSplitFile(std::string_view source, const std::map<std::string, Split>& assignment);
+
+class SplitTable {
+ public:
+  // Reads every <source>.txt in `dir`. Errors name the file and line.
+  static absl::StatusOr<SplitTable> Load(const std::filesystem::path& dir);
+  // kTrain or kVal; nullopt when the recording is not listed.
+  std::optional<Split> Of(std::string_view source, std::string_view recording_id) const;
+  // Whether `recording_id` belongs to `split` (kAll: listed or not).
+  bool In(Split split, std::string_view source, std::string_view recording_id) const;
+  size_t size() const { return splits_.size(); }
+
+ private:
+  std::map<std::pair<std::string, std::string>, Split, std::less<>> splits_;
+};
+
+// <source tree>/scenes/splits, compiled in; tools take --splits to override.
+std::filesystem::path DefaultSplitsDir();
+
+}  // namespace lanercnn::scenes
+
+#endif  // LANERCNN_SCENES_SPLITS_H_

@@ -1,0 +1,154 @@
+#include "lanercnn/scenes/splits.h"
+
+#include <algorithm>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "absl/strings/str_format.h"
+
+namespace lanercnn::scenes {
+
+std::string_view SplitName(Split s) {
+  switch (s) {
+    case Split::kTrain: return "train";
+    case Split::kVal: return "val";
+    case Split::kAll: return "all";
+  }
+  return "all";
+}
+
+absl::StatusOr<Split> ParseSplit(std::string_view name) {
+  if (name == "train") return Split::kTrain;
+  if (name == "val") return Split::kVal;
+  if (name == "all") return Split::kAll;
+  return absl::InvalidArgumentError(
+      absl::StrFormat("unknown split '%s' (expected train, val or all)", name));
+}
+
+namespace {
+
+// Text up to the second '_' ("CHN_SIND-893_451_T-526" -> "CHN_SIND-893").
+std::string UpToSecondUnderscore(std::string_view id) {
+  const size_t first = id.find('_');
+  if (first == std::string_view::npos) return std::string(id);
+  const size_t second = id.find('_', first + 1);
+  return std::string(id.substr(0, second));
+}
+
+}  // namespace
+
+SplitUnit SplitUnitOf(std::string_view source, std::string_view recording_id) {
+  if (source == "interaction") {
+    // "<location>/vehicle_tracks_NNN": one recording per file, balanced per location.
+    const size_t slash = recording_id.find('/');
+    return {std::string(recording_id.substr(0, slash)), std::string(recording_id)};
+  }
+  if (source == "sind" || source == "ngsim" || source == "exid") {
+    // Windows "<country>_<recording>_<start>_T-<end>" cut from one recording stay together.
+    return {std::string(source), UpToSecondUnderscore(recording_id)};
+  }
+  if (source == "highd") {
+    // "DEU_LocationALower26-1_..." and "...Upper26-1..." are the two carriageways
+    // of one highD recording: one unit.
+    std::string unit = UpToSecondUnderscore(recording_id);
+    for (const char* side : {"Lower", "Upper"}) {
+      if (const size_t at = unit.find(side); at != std::string::npos) unit.erase(at, 5);
+    }
+    return {std::string(source), unit};
+  }
+  return {std::string(source), std::string(recording_id)};
+}
+
+std::map<std::string, Split> AssignSplits(std::string_view source,
+                                          const std::vector<std::string>& recording_ids) {
+  std::map<std::string, std::set<std::string>> units_by_stratum;
+  for (const std::string& id : recording_ids) {
+    const SplitUnit u = SplitUnitOf(source, id);
+    units_by_stratum[u.stratum].insert(u.unit);
+  }
+  std::map<std::string, Split> unit_split;
+  for (const auto& [stratum, units] : units_by_stratum) {
+    size_t i = 0;
+    for (const std::string& unit : units) {
+      const bool val = units.size() == 1 || i % 5 == 2;
+      unit_split[stratum + "\n" + unit] = val ? Split::kVal : Split::kTrain;
+      ++i;
+    }
+  }
+  std::map<std::string, Split> out;
+  for (const std::string& id : recording_ids) {
+    const SplitUnit u = SplitUnitOf(source, id);
+    out[id] = unit_split[u.stratum + "\n" + u.unit];
+  }
+  return out;
+}
+
+std::string MakeSplitFile(std::string_view source, const std::map<std::string, Split>& assignment) {
+  size_t val = 0;
+  for (const auto& [id, s] : assignment) val += s == Split::kVal;
+  std::ostringstream out;
+  out << "# Train/val split of source '" << source << "' by whole recording (docs/scenes.md).\n"
+      << "# " << assignment.size() << " recordings: " << assignment.size() - val << " train, "
+      << val << " val. Written once by `lanercnn-eval write-splits`; do not regenerate.\n";
+  for (const auto& [id, s] : assignment) out << SplitName(s) << " " << id << "\n";
+  return out.str();
+}
+
+absl::StatusOr<SplitTable> SplitTable::Load(const std::filesystem::path& dir) {
+  SplitTable table;
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec)) {
+    return absl::NotFoundError(absl::StrFormat("splits folder %s does not exist", dir.string()));
+  }
+  std::vector<std::filesystem::path> files;
+  for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
+    if (entry.path().extension() == ".txt") files.push_back(entry.path());
+  }
+  std::sort(files.begin(), files.end());
+  for (const auto& file : files) {
+    const std::string source = file.stem().string();
+    std::ifstream in(file);
+    std::string line;
+    int line_number = 0;
+    while (std::getline(in, line)) {
+      ++line_number;
+      if (line.empty() || line[0] == '#') continue;
+      const size_t space = line.find(' ');
+      if (space == std::string::npos || space + 1 >= line.size()) {
+        return absl::InvalidArgumentError(absl::StrFormat(
+            "%s:%d: expected '<train|val> <recording id>'", file.string(), line_number));
+      }
+      auto split = ParseSplit(line.substr(0, space));
+      if (!split.ok() || *split == Split::kAll) {
+        return absl::InvalidArgumentError(absl::StrFormat(
+            "%s:%d: split must be train or val, got '%s'", file.string(), line_number,
+            line.substr(0, space)));
+      }
+      auto [it, inserted] = table.splits_.emplace(std::make_pair(source, line.substr(space + 1)), *split);
+      if (!inserted) {
+        return absl::InvalidArgumentError(absl::StrFormat(
+            "%s:%d: recording '%s' is listed twice", file.string(), line_number, it->first.second));
+      }
+    }
+  }
+  return table;
+}
+
+std::optional<Split> SplitTable::Of(std::string_view source, std::string_view recording_id) const {
+  auto it = splits_.find(std::make_pair(std::string(source), std::string(recording_id)));
+  if (it == splits_.end()) return std::nullopt;
+  return it->second;
+}
+
+bool SplitTable::In(Split split, std::string_view source, std::string_view recording_id) const {
+  if (split == Split::kAll) return true;
+  const auto s = Of(source, recording_id);
+  return s.has_value() && *s == split;
+}
+
+std::filesystem::path DefaultSplitsDir() {
+  return std::filesystem::path(LANERCNN_SOURCE_DIR) / "scenes" / "splits";
+}
+
+}  // namespace lanercnn::scenes
