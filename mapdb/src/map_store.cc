@@ -880,12 +880,15 @@ absl::StatusOr<RegionGraph> MapStore::LoadRegion(std::string_view map_id, const 
   }
   LANERCNN_RETURN_IF_ERROR(tx.Commit());
   // Deterministic node order whatever order the R*Tree returned rows in.
+  RegionData sorted;
   std::vector<size_t> order(data.segments.size());
   std::iota(order.begin(), order.end(), 0);
+  sorted.segments.reserve(order.size());
+  sorted.segment_left.reserve(order.size());
+  sorted.segment_right.reserve(order.size());
   std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
     return data.segments[a].map_index < data.segments[b].map_index;
   });
-  RegionData sorted;
   sorted.map_id = std::move(data.map_id);
   sorted.map_version = data.map_version;
   sorted.lane_relations = std::move(data.lane_relations);

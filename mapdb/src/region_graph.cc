@@ -43,28 +43,29 @@ std::vector<std::vector<int32_t>> Square(const std::vector<std::vector<int32_t>>
 }
 
 void Flatten(const std::vector<std::vector<int32_t>>& after, NodeEdges& suc, NodeEdges& pre) {
+  // pre is suc transposed, ordered by receiver then sender: a counting sort
+  // by receiver keeps it O(edges).
+  std::vector<int32_t> incoming(after.size() + 1, 0);
+  size_t edges = 0;
+  for (const auto& list : after) {
+    edges += list.size();
+    for (int32_t v : list) ++incoming[v + 1];
+  }
+  for (size_t i = 1; i < incoming.size(); ++i) incoming[i] += incoming[i - 1];
+  suc.u.reserve(edges);
+  suc.v.reserve(edges);
+  pre.u.assign(edges, 0);
+  pre.v.assign(edges, 0);
+  std::vector<int32_t> fill(incoming.begin(), incoming.end() - 1);
   for (size_t u = 0; u < after.size(); ++u) {
     for (int32_t v : after[u]) {
       suc.u.push_back(static_cast<int32_t>(u));
       suc.v.push_back(v);
-      pre.u.push_back(v);
-      pre.v.push_back(static_cast<int32_t>(u));
+      const int32_t slot = fill[v]++;
+      pre.u[slot] = v;
+      pre.v[slot] = static_cast<int32_t>(u);
     }
   }
-  // Keep pre sorted by receiver so consumers can rely on a canonical order.
-  std::vector<size_t> order(pre.u.size());
-  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-    return std::tie(pre.u[a], pre.v[a]) < std::tie(pre.u[b], pre.v[b]);
-  });
-  NodeEdges sorted;
-  sorted.u.reserve(order.size());
-  sorted.v.reserve(order.size());
-  for (size_t i : order) {
-    sorted.u.push_back(pre.u[i]);
-    sorted.v.push_back(pre.v[i]);
-  }
-  pre = std::move(sorted);
 }
 
 }  // namespace
