@@ -40,6 +40,7 @@ void ReadReport::Merge(const ReadReport& o) {
   gaps += o.gaps;
   malformed += o.malformed;
   resampled_states += o.resampled_states;
+  time_base_corrections += o.time_base_corrections;
   for (const std::string& e : o.examples) {
     if (examples.size() >= kMaxExamples) break;
     examples.push_back(e);
@@ -49,9 +50,9 @@ void ReadReport::Merge(const ReadReport& o) {
 std::string ReadReport::Summary() const {
   return absl::StrFormat(
       "rows %d kept %d: %d non-finite, %d duplicate timestamps, %d out of order, %d unknown "
-      "types, %d gaps, %d malformed, %d resampled",
+      "types, %d gaps, %d malformed, %d resampled, %d time bases corrected",
       rows, rows_kept, non_finite, duplicate_timestamps, out_of_order, unknown_types, gaps,
-      malformed, resampled_states);
+      malformed, resampled_states, time_base_corrections);
 }
 
 namespace {

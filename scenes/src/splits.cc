@@ -39,6 +39,13 @@ std::string UpToSecondUnderscore(std::string_view id) {
 }  // namespace
 
 SplitUnit SplitUnitOf(std::string_view source, std::string_view recording_id) {
+  if (source != "interaction") {
+    // Ids may carry a "<folder>/" prefix ("commonroad_sind/CHN_SIND-893_451_T-526").
+    if (const size_t slash = recording_id.rfind('/'); slash != std::string_view::npos) {
+      const SplitUnit inner = SplitUnitOf(source, recording_id.substr(slash + 1));
+      return {inner.stratum, std::string(recording_id.substr(0, slash + 1)) + inner.unit};
+    }
+  }
   if (source == "interaction") {
     // "<location>/vehicle_tracks_NNN": one recording per file, balanced per location.
     const size_t slash = recording_id.find('/');

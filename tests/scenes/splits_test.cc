@@ -15,6 +15,8 @@ TEST(SplitUnitTest, GroupsWindowsOfOneRecording) {
   EXPECT_EQ(SplitUnitOf("highd", "DEU_LocationALower26-1_260_T-75").unit, "DEU_LocationA26-1");
   EXPECT_EQ(SplitUnitOf("highd", "DEU_LocationAUpper26-1_9_T-1").unit, "DEU_LocationA26-1");
   EXPECT_EQ(SplitUnitOf("ngsim", "USA_Lanker-2_11_T-1").unit, "USA_Lanker-2");
+  EXPECT_EQ(SplitUnitOf("sind", "commonroad_sind/CHN_SIND-893_451_T-526").unit,
+            "commonroad_sind/CHN_SIND-893");
   const SplitUnit i = SplitUnitOf("interaction", "DR_USA_Roundabout_FT/vehicle_tracks_004");
   EXPECT_EQ(i.stratum, "DR_USA_Roundabout_FT");
   EXPECT_EQ(i.unit, "DR_USA_Roundabout_FT/vehicle_tracks_004");

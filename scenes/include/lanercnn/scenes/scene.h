@@ -75,6 +75,7 @@ struct ReadReport {
   int64_t gaps = 0;               // Missing steps inside a track (kept; windows skip them).
   int64_t malformed = 0;          // Unparseable rows (dropped).
   int64_t resampled_states = 0;   // States made by resampling to 10 Hz (e.g. exiD's 5 Hz).
+  int64_t time_base_corrections = 0;  // Files whose declared time step was wrong (rescaled).
   std::vector<std::string> examples;  // At most kMaxExamples.
   static constexpr size_t kMaxExamples = 10;
 

@@ -1,0 +1,196 @@
+#include "lanercnn/eval/harness.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <random>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_format.h"
+#include "lanercnn/mapdb/file_io.h"
+#include "lanercnn/mapdb/importer.h"
+#include "lanercnn/mapdb/map_store.h"
+
+namespace lanercnn::eval {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+uint64_t Fnv1a(std::string_view s, uint64_t h = 1469598103934665603ull) {
+  for (unsigned char c : s) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+// Makes sure the store holds `recording`'s map as it is on disk.
+absl::Status EnsureMap(mapdb::MapStore& store, const scenes::Recording& recording,
+                       std::set<std::string>& checked) {
+  if (!checked.insert(recording.map_id).second) return absl::OkStatus();
+  auto bytes = mapdb::ReadFile(recording.map_path.string());
+  if (!bytes.ok()) return bytes.status();
+  const std::string sha = mapdb::Sha256Hex(*bytes);
+  auto existing = store.GetMap(recording.map_id);
+  if (existing.ok() && existing->source_sha256 == sha) return absl::OkStatus();
+  const auto start = Clock::now();
+  auto graph = mapdb::ImportMap(*bytes, recording.map_path.string(),
+                                mapdb::MapFormat::kUnspecified, {});
+  if (!graph.ok()) return graph.status();
+  mapdb::IngestRequest request;
+  request.map_id = recording.map_id;
+  request.format = mapdb::DetectMapFormat(recording.map_path.string(), *bytes)
+                       .value_or(mapdb::MapFormat::kUnspecified);
+  request.source_name = recording.map_path.filename().string();
+  request.source_sha256 = sha;
+  request.parse_seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  auto info = store.Ingest(request, *graph);
+  return info.ok() ? absl::OkStatus() : info.status();
+}
+
+}  // namespace
+
+Trajectory GroundTruth(const scenes::Window& window, const scenes::WindowTrack& target) {
+  Trajectory gt;
+  gt.reserve(window.future_steps);
+  for (int i = window.past_steps; i < window.past_steps + window.future_steps; ++i) {
+    gt.push_back({target.steps[i].x, target.steps[i].y});
+  }
+  return gt;
+}
+
+FinalState GroundTruthFinalState(const scenes::Window& window, const scenes::WindowTrack& target) {
+  const scenes::GridState& last = target.steps.back();
+  if (last.heading.has_value() && last.vx.has_value()) {
+    return {*last.heading, std::hypot(*last.vx, *last.vy)};
+  }
+  const Trajectory gt = GroundTruth(window, target);
+  auto estimated = EstimateFinalState(gt, window.dt, 0.1, last.heading.value_or(0.0));
+  return estimated.ok() ? *estimated : FinalState{last.heading.value_or(0.0), 0.0};
+}
+
+std::string PredictionJsonLine(const scenes::Window& window, const scenes::WindowTrack& target,
+                               const MultiModalPrediction& prediction) {
+  nlohmann::json modes = nlohmann::json::array();
+  for (const Trajectory& mode : prediction.modes) {
+    nlohmann::json m = nlohmann::json::array();
+    for (const mapdb::Point2& p : mode) m.push_back({p.x, p.y});
+    modes.push_back(std::move(m));
+  }
+  nlohmann::json gt = nlohmann::json::array();
+  for (const mapdb::Point2& p : GroundTruth(window, target)) gt.push_back({p.x, p.y});
+  nlohmann::json line = {{"window", window.id},     {"source", window.source},
+                         {"actor", target.id},      {"modes", modes},
+                         {"probs", prediction.probabilities}, {"gt", gt}};
+  return line.dump();
+}
+
+absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const EvaluationOptions& options) {
+  const auto start = Clock::now();
+  if (auto s = ValidateMetricsOptions(options.metrics); !s.ok()) return s;
+  auto splits = scenes::SplitTable::Load(options.splits_dir.empty() ? scenes::DefaultSplitsDir()
+                                                                    : options.splits_dir);
+  if (!splits.ok()) return splits.status();
+  std::unique_ptr<mapdb::MapStore> store;
+  if (!options.map_store.empty()) {
+    auto opened = mapdb::MapStore::Open(options.map_store.string());
+    if (!opened.ok()) return opened.status();
+    store = std::move(*opened);
+  }
+
+  EvaluationResult result{MetricsAccumulator(options.metrics.ks), {}, 0, 0, 0, 0, 0.0};
+  // Pass 1: the recordings of the split and the ids of their windows.
+  std::vector<scenes::Recording> recordings;
+  for (scenes::Source source : options.sources) {
+    auto listed = scenes::ListRecordings(options.data_dir, source);
+    if (!listed.ok()) return listed.status();
+    for (scenes::Recording& r : *listed) {
+      const std::string_view name = scenes::SourceName(r.source);
+      if (!splits->Of(name, r.recording_id).has_value()) ++result.recordings_unlisted;
+      if (!splits->In(options.split, name, r.recording_id)) continue;
+      recordings.push_back(std::move(r));
+    }
+  }
+  std::vector<std::pair<uint64_t, std::string>> candidates;
+  for (const scenes::Recording& r : recordings) {
+    auto read = scenes::LoadRecording(r);
+    if (!read.ok()) return read.status();
+    for (const scenes::Window& w : scenes::MakeWindows(read->scene, options.windows)) {
+      if (options.window_ids && !options.window_ids->count(w.id)) continue;
+      candidates.emplace_back(Fnv1a(w.id, Fnv1a(std::to_string(options.seed))), w.id);
+    }
+  }
+  std::set<std::string> chosen;
+  if (options.max_windows > 0 && static_cast<int64_t>(candidates.size()) > options.max_windows) {
+    std::sort(candidates.begin(), candidates.end());
+    candidates.resize(options.max_windows);
+  }
+  for (auto& c : candidates) chosen.insert(std::move(c.second));
+
+  // Pass 2: predict and score the chosen windows.
+  PredictionContext context{store.get(), options.num_modes};
+  std::set<std::string> maps_checked;
+  EvaluationProgress progress{0, static_cast<int64_t>(chosen.size()), 0.0};
+  auto last_report = Clock::now();
+  for (const scenes::Recording& r : recordings) {
+    auto read = scenes::LoadRecording(r);
+    if (!read.ok()) return read.status();
+    std::vector<scenes::Window> windows = scenes::MakeWindows(read->scene, options.windows);
+    std::erase_if(windows, [&](const scenes::Window& w) { return !chosen.count(w.id); });
+    if (windows.empty()) continue;
+    ++result.recordings;
+    result.reads.Merge(read->report);
+    if (store) {
+      if (auto s = EnsureMap(*store, r, maps_checked); !s.ok()) return s;
+    }
+    for (const scenes::Window& window : windows) {
+      auto predictions = predictor.Predict(PastOnly(window), context);
+      if (!predictions.ok()) {
+        return absl::Status(predictions.status().code(),
+                            absl::StrFormat("%s on window %s: %s", predictor.name(), window.id,
+                                            predictions.status().message()));
+      }
+      if (predictions->size() != window.target_indices.size()) {
+        return absl::InternalError(absl::StrFormat(
+            "%s returned %d predictions for %d targets in window %s", predictor.name(),
+            predictions->size(), window.target_indices.size(), window.id));
+      }
+      for (size_t k = 0; k < window.target_indices.size(); ++k) {
+        const scenes::WindowTrack& target = window.tracks[window.target_indices[k]];
+        const MultiModalPrediction& prediction = (*predictions)[k];
+        if (auto s = ValidatePrediction(prediction, window.future_steps); !s.ok()) {
+          return absl::InternalError(absl::StrFormat("%s: window %s actor %s: %s",
+                                                     predictor.name(), window.id, target.id,
+                                                     s.message()));
+        }
+        auto metrics = ComputeTargetMetrics(prediction, GroundTruth(window, target),
+                                            GroundTruthFinalState(window, target), options.metrics);
+        if (!metrics.ok()) return metrics.status();
+        if (auto s = result.metrics.Add(window.source, window.id, *metrics); !s.ok()) return s;
+        if (options.predictions_out != nullptr) {
+          *options.predictions_out << PredictionJsonLine(window, target, prediction) << "\n";
+        }
+        ++result.targets;
+      }
+      if (options.on_window) options.on_window(window, *predictions);
+      ++result.windows;
+      ++progress.windows_done;
+      if (options.progress && Clock::now() - last_report > std::chrono::seconds(2)) {
+        progress.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+        options.progress(progress);
+        last_report = Clock::now();
+      }
+    }
+  }
+  result.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  if (options.progress) {
+    progress.seconds = result.seconds;
+    options.progress(progress);
+  }
+  return result;
+}
+
+}  // namespace lanercnn::eval
