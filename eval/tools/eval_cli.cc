@@ -3,10 +3,9 @@
 //   lanercnn-eval run --predictor NAME [--data DIR] [--sources a,b] [--split val|train|all]
 //                     [--k 6] [--past 20] [--future 30] [--stride 10] [--targets vehicles|focal|all]
 //                     [--max-windows N] [--seed S] [--max-windows-per-track N] [--windows FILE]
-//                     [--maps DB] [--out DIR] [--predictions FILE.jsonl]
+//                     [--maps DB] [--splits DIR] [--out DIR] [--predictions FILE.jsonl]
 //                     [--render N] [--render-window ID]...
 //   lanercnn-eval write-splits [--data DIR] [--sources a,b] [--out scenes/splits]
-//   lanercnn-eval list --data DIR [--sources a,b]     (recordings, splits, windows)
 //
 // Predictors: constant_velocity, ctrv, lane_following.
 #include <unistd.h>
@@ -74,6 +73,7 @@ struct RunArgs {
   int max_windows_per_track = 0;
   std::string windows_file;
   std::string maps = "out/eval_maps.db";
+  std::string splits;
   std::string out = "out/eval";
   std::string predictions;
   int render = 0;
@@ -111,6 +111,7 @@ int RunEvaluation(const RunArgs& args, const std::string& command_line) {
   options.metrics.ks = args.k >= 6 ? std::vector<size_t>{1, static_cast<size_t>(args.k)}
                                    : std::vector<size_t>{1, 6};
   options.map_store = args.maps;
+  options.splits_dir = args.splits;
   if (!args.windows_file.empty()) {
     std::ifstream in(args.windows_file);
     if (!in) return Fail(absl::NotFoundError(absl::StrFormat("%s: cannot open", args.windows_file)));
@@ -255,6 +256,7 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--max-windows-per-track", run.max_windows_per_track, "Cap per target actor; 0 = none")->default_val(0);
   run_cmd->add_option("--windows", run.windows_file, "File with one window id per line to evaluate");
   run_cmd->add_option("--maps", run.maps, "Map store (filled on demand)")->default_val(run.maps);
+  run_cmd->add_option("--splits", run.splits, "Folder of split files (default: the repository's scenes/splits)");
   run_cmd->add_option("--out", run.out, "Folder for metrics.md, metrics.json and pictures")->default_val(run.out);
   run_cmd->add_option("--predictions", run.predictions, "Write every prediction as JSON lines here");
   run_cmd->add_option("--render", run.render, "Render the first N evaluated windows to SVG")->default_val(0);

@@ -9,7 +9,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <map>
 #include <numbers>
 #include <random>
 #include <string>
@@ -541,18 +540,23 @@ TEST_F(LaneFollowingTest, OutputsIgnoreTheFuture) {
 struct Errors {
   double min_ade = 0.0;
   double min_fde = 0.0;
+  double brier_min_fde = 0.0;  // min_fde + (1 - p_best)^2, p over the first k modes.
 };
 
 // Argoverse's minADE/minFDE over the first k modes: the best mode by final
 // error, and its average error.
 Errors MinErrors(const MultiModalPrediction& p, const Trajectory& gt, size_t k) {
-  Errors best{0.0, std::numeric_limits<double>::infinity()};
-  for (size_t m = 0; m < std::min(k, p.modes.size()); ++m) {
+  Errors best{0.0, std::numeric_limits<double>::infinity(), 0.0};
+  const size_t used = std::min(k, p.modes.size());
+  double total = 0.0;
+  for (size_t m = 0; m < used; ++m) total += p.probabilities[m];
+  for (size_t m = 0; m < used; ++m) {
     const double fde = Dist(p.modes[m].back(), gt.back());
     if (fde < best.min_fde) {
       double ade = 0.0;
       for (size_t t = 0; t < gt.size(); ++t) ade += Dist(p.modes[m][t], gt[t]);
-      best = {ade / static_cast<double>(gt.size()), fde};
+      const double q = 1.0 - p.probabilities[m] / total;
+      best = {ade / static_cast<double>(gt.size()), fde, fde + q * q};
     }
   }
   return best;
@@ -629,7 +633,7 @@ class InteractionBaselinesTest : public ::testing::Test {
 
   // Means over targets of minADE/minFDE at K = 1 and K = 6, and MR6 (2 m).
   struct Means {
-    double ade1 = 0, fde1 = 0, ade6 = 0, fde6 = 0, mr6 = 0;
+    double ade1 = 0, fde1 = 0, ade6 = 0, fde6 = 0, mr6 = 0, brier6 = 0;
     size_t targets = 0;
     double modes = 0;  // Mean modes returned.
   };
@@ -654,6 +658,7 @@ class InteractionBaselinesTest : public ::testing::Test {
         m.ade6 += e6.min_ade;
         m.fde6 += e6.min_fde;
         m.mr6 += e6.min_fde > 2.0 ? 1.0 : 0.0;
+        m.brier6 += e6.brier_min_fde;
         m.modes += static_cast<double>(pred.modes.size());
         ++m.targets;
       }
@@ -664,13 +669,14 @@ class InteractionBaselinesTest : public ::testing::Test {
     m.ade6 /= n;
     m.fde6 /= n;
     m.mr6 /= n;
+    m.brier6 /= n;
     m.modes /= n;
     return m;
   }
   static void Print(const std::string& name, const Means& m) {
-    std::printf("  %-34s targets %4zu  minADE1 %6.3f  minFDE1 %6.3f  minADE6 %6.3f  "
-                "minFDE6 %6.3f  MR6 %5.3f  modes %4.2f\n",
-                name.c_str(), m.targets, m.ade1, m.fde1, m.ade6, m.fde6, m.mr6, m.modes);
+    std::printf("  %-38s targets %4zu  minADE1 %6.3f  minFDE1 %6.3f  minADE6 %6.3f  "
+                "minFDE6 %6.3f  MR6 %5.3f  brier-minFDE6 %6.3f  modes %4.2f\n",
+                name.c_str(), m.targets, m.ade1, m.fde1, m.ade6, m.fde6, m.mr6, m.brier6, m.modes);
   }
 
   void RunLaneFollowingSweep() {
@@ -700,7 +706,7 @@ class InteractionBaselinesTest : public ::testing::Test {
       run("offset decay " + std::to_string(d).substr(0, 3) + " s",
           [d](LaneFollowingOptions& o) { o.offset_decay_s = d; });
     }
-    for (double dist : {2.0, 3.0, 5.0}) {
+    for (double dist : {2.0, 3.0, 4.0}) {
       run("max start distance " + std::to_string(dist).substr(0, 3),
           [dist](LaneFollowingOptions& o) { o.max_start_distance_m = dist; });
     }
@@ -711,12 +717,11 @@ class InteractionBaselinesTest : public ::testing::Test {
     run("yaw weight 5", [](LaneFollowingOptions& o) { o.yaw_weight = 5.0; });
     run("dedupe 1 m", [](LaneFollowingOptions& o) { o.duplicate_end_distance_m = 1.0; });
     run("dedupe 3 m", [](LaneFollowingOptions& o) { o.duplicate_end_distance_m = 3.0; });
-    run("start candidates 64", [](LaneFollowingOptions& o) { o.start_candidates = 64; });
-    run("max start 5 m, 64 candidates", [](LaneFollowingOptions& o) {
-      o.max_start_distance_m = 5.0;
-      o.start_candidates = 64;
-    });
-    run("temperature 0.5", [](LaneFollowingOptions& o) { o.temperature = 0.5; });
+    run("start candidates 32", [](LaneFollowingOptions& o) { o.start_candidates = 32; });
+    for (double temp : {0.25, 0.5, 2.0, 4.0}) {
+      run("temperature " + std::to_string(temp).substr(0, 4),
+          [temp](LaneFollowingOptions& o) { o.temperature = temp; });
+    }
   }
 
   std::unique_ptr<mapdb::MapStore> store_;
@@ -789,7 +794,24 @@ class Argoverse1BaselinesTest : public InteractionBaselinesTest {
   }
 };
 
-TEST_F(Argoverse1BaselinesTest, DISABLED_Comparison) {
+TEST_F(Argoverse1BaselinesTest, LaneFollowingBeatsConstantVelocity) {
+  ASSERT_FALSE(windows_.empty());
+  ConstantVelocityPredictor cv;
+  CtrvPredictor ctrv;
+  LaneFollowingPredictor lf;
+  const Means m_cv = Evaluate(cv);
+  const Means m_ctrv = Evaluate(ctrv);
+  const Means m_lf = Evaluate(lf);
+  Print("constant_velocity", m_cv);
+  Print("ctrv", m_ctrv);
+  Print("lane_following", m_lf);
+  EXPECT_GE(m_cv.targets, 200u);
+  EXPECT_LT(m_lf.fde6, m_cv.fde6);
+  EXPECT_GT(m_lf.modes, 1.0);
+}
+
+// Not run by default (see DISABLED_ParameterComparison below).
+TEST_F(Argoverse1BaselinesTest, DISABLED_ParameterComparison) {
   ASSERT_FALSE(windows_.empty());
   for (int fit : {2, 3, 5, 7, 10}) {
     MotionEstimateOptions o;
@@ -846,97 +868,3 @@ TEST_F(InteractionBaselinesTest, DISABLED_ParameterComparison) {
 }  // namespace
 }  // namespace lanercnn::eval
 
-namespace lanercnn::eval {
-namespace {
-TEST_F(InteractionBaselinesTest, DISABLED_Inspect) {
-  for (Point2 q : {Point2{1019.0, 999.5}, Point2{1023.3, 996.3}, Point2{1018.4, 1011.5}}) {
-    auto region = store_->LoadRegion(kMap, mapdb::Box2::Around(q, 60), {true});
-    ASSERT_TRUE(region.ok());
-    std::printf("at %.1f %.1f\n", q.x, q.y);
-    std::vector<int> seen;
-    for (int32_t n : region->Nearest(q, 60)) {
-      const auto& sg = region->segments()[n];
-      if (std::find(seen.begin(), seen.end(), sg.lane) != seen.end()) continue;
-      seen.push_back(sg.lane);
-      const auto& lane = region->lanes()[sg.lane];
-      std::string succ;
-      for (int32_t s2 : lane.successors) succ += region->lanes()[s2].source_id + " ";
-      std::string pred;
-      for (int32_t s2 : lane.predecessors) pred += region->lanes()[s2].source_id + " ";
-      const auto& f = region->segments()[lane.segments.front()];
-      const auto& l = region->segments()[lane.segments.back()];
-      std::printf("  lane %s d %.2f node %d/%zu heading %.2f  from (%.1f %.1f) to (%.1f %.1f) succ [%s] pred [%s]\n",
-                  lane.source_id.c_str(), region->DistanceTo(n, q), sg.index_in_lane, lane.segments.size(), sg.heading,
-                  f.start.x, f.start.y, l.end.x, l.end.y, succ.c_str(), pred.c_str());
-      if (seen.size() > 8) break;
-    }
-  }
-}
-
-TEST_F(InteractionBaselinesTest, DISABLED_Debug) {
-  LoadWindows(4, 4000);
-  LaneFollowingPredictor lf;
-  int stationary = 0, nostart = 0, total = 0;
-  std::map<size_t, int> modes_hist;
-  double fde_cv_moving = 0, fde_lf_moving = 0; int moving = 0; int worse = 0, better = 0, worse_count = 0; double lon_lf = 0, lat_lf = 0, lon_cv = 0, lat_cv = 0;
-  CtrvPredictor cv;
-  for (const scenes::Window& w : windows_) {
-    PredictionContext ctx; ctx.store = store_.get(); ctx.num_modes = 6;
-    auto out = lf.Predict(w, ctx);
-    auto outcv = cv.Predict(w, ctx);
-    for (size_t i = 0; i < w.target_indices.size(); ++i) {
-      ++total;
-      auto m = *EstimateMotion(w.tracks[w.target_indices[i]], w.past_steps, w.dt);
-      if (m.stationary) { ++stationary; continue; }
-      auto region = store_->LoadRegion(w.map_id, mapdb::Box2::Around(m.position, 50));
-      auto near = region->Nearest(m.position, 32, std::atan2(m.vy, m.vx), kPi / 4);
-      if (near.empty() || region->DistanceTo(near[0], m.position) > 4.0) {
-        ++nostart;
-        auto near2 = region->Nearest(m.position, 1);
-        if (nostart < 15) std::printf("nostart: pos %.1f %.1f v %.1f heading %.2f nearest-any %.2f m heading %.2f\n",
-            m.position.x, m.position.y, m.speed, std::atan2(m.vy, m.vx),
-            near2.empty() ? -1 : region->DistanceTo(near2[0], m.position),
-            near2.empty() ? 0 : region->segments()[near2[0]].heading);
-      }
-      modes_hist[(*out)[i].modes.size()]++;
-      Trajectory gt;
-      for (int k = 0; k < w.future_steps; ++k) gt.push_back(Truth(w, k, static_cast<int>(i)));
-      const double fcv = MinErrors((*outcv)[i], gt, 6).min_fde;
-      const double flf = MinErrors((*out)[i], gt, 6).min_fde;
-      fde_cv_moving += fcv;
-      fde_lf_moving += flf;
-      if (flf - fcv > 2.5 && worse++ < 40) {
-        const auto& pr = (*out)[i];
-        std::printf("worse: %s tr %s pos %.1f %.1f v %.1f h %.2f yaw %.2f modes %zu cv %.2f lf %.2f gt_end %.1f %.1f lf0_end %.1f %.1f cv_end %.1f %.1f\n",
-          w.id.c_str(), w.tracks[w.target_indices[i]].id.c_str(), m.position.x, m.position.y, m.speed, std::atan2(m.vy, m.vx), m.yaw_rate,
-          pr.modes.size(), fcv, flf, gt.back().x, gt.back().y, pr.modes[0].back().x, pr.modes[0].back().y,
-          (*outcv)[i].modes[0].back().x, (*outcv)[i].modes[0].back().y);
-      }
-      if (flf < fcv) ++better; else if (flf > fcv) ++worse_count;
-      {
-        // GT-frame errors at the end, heading of gt end.
-        const Point2 a = gt[gt.size() - 2], b = gt.back();
-        double h = std::atan2(b.y - a.y, b.x - a.x);
-        if (Dist(a, b) < 0.05) h = std::atan2(m.vy, m.vx);
-        auto err = [&](Point2 p, double& lon, double& lat) {
-          lon += (p.x - b.x) * std::cos(h) + (p.y - b.y) * std::sin(h);
-          lat += std::abs(-(p.x - b.x) * std::sin(h) + (p.y - b.y) * std::cos(h));
-        };
-        const auto& pr = (*out)[i];
-        size_t best = 0; double bd = 1e9;
-        for (size_t q = 0; q < pr.modes.size(); ++q) if (Dist(pr.modes[q].back(), b) < bd) { bd = Dist(pr.modes[q].back(), b); best = q; }
-        err(pr.modes[best].back(), lon_lf, lat_lf);
-        err((*outcv)[i].modes[0].back(), lon_cv, lat_cv);
-        // lateral at start: first future step lateral offset of gt relative to lf mode
-      }
-      ++moving;
-    }
-  }
-  std::printf("total %d stationary %d nostart %d moving %d cv %.3f lf %.3f\n", total, stationary, nostart, moving,
-              fde_cv_moving / moving, fde_lf_moving / moving);
-  std::printf("better %d worse %d\n", better, worse_count);
-  std::printf("lf: lon %.3f |lat| %.3f   cv: lon %.3f |lat| %.3f\n", lon_lf / moving, lat_lf / moving, lon_cv / moving, lat_cv / moving);
-  for (auto [k, v] : modes_hist) std::printf("modes %zu: %d\n", k, v);
-}
-}  // namespace
-}  // namespace lanercnn::eval

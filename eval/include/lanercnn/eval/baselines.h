@@ -127,8 +127,8 @@ struct LaneFollowingOptions {
   // Start nodes: up to this many nearest nodes whose heading is within
   // max_start_heading_diff of the direction of travel, at most
   // max_start_distance_m from the present position (one per lane).
-  int start_candidates = 32;
-  double max_start_distance_m = 4.0;
+  int start_candidates = 64;
+  double max_start_distance_m = 5.0;
   double max_start_heading_diff_rad = std::numbers::pi / 4.0;
   // A path is long enough at speed * horizon + this; shorter paths end where
   // the lane graph (or the region) ends and are extrapolated straight.
