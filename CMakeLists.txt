@@ -44,6 +44,7 @@ find_package(OpenSSL REQUIRED)
 add_subdirectory(proto)
 add_subdirectory(mapdb)
 add_subdirectory(scenes)
+add_subdirectory(model)
 add_subdirectory(eval)
 
 if(LANERCNN_BUILD_TESTS)

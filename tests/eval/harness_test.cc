@@ -97,7 +97,9 @@ TEST_F(HarnessTest, ConstantVelocityIsExactOnStraightTracksAndPredictionsRecompu
     const double dx = best[29][0].get<double>() - j["gt"][29][0].get<double>();
     const double dy = best[29][1].get<double>() - j["gt"][29][1].get<double>();
     const double fde = std::hypot(dx, dy);
-    if (j["actor"] != "3") EXPECT_NEAR(fde, 0.0, 1e-6) << line.substr(0, 80);
+    if (j["actor"] != "3") {
+      EXPECT_NEAR(fde, 0.0, 1e-6) << line.substr(0, 80);
+    }
     if (j["actor"] == "3" && j["window"] == "DR_DEMO/vehicle_tracks_000@49") {
       // After 4 s, y = 0.5 (t - 4)^2. From the present at 4.9 s the velocity
       // extrapolation misses the curvature: 0.5 * 3^2 = 4.5 m with the tangent
