@@ -10,6 +10,7 @@
 #include "gtest/gtest.h"
 #include "lanercnn/mapdb/file_io.h"
 #include "lanercnn/scenes/readers.h"
+#include "scenes/scene_test_util.h"
 #include "test_support.h"
 
 namespace lanercnn::scenes {
@@ -20,18 +21,7 @@ using ::testing::Contains;
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
 
-const Actor* FindActor(const Scene& scene, std::string_view id) {
-  for (const Actor& a : scene.actors) {
-    if (a.id == id) return &a;
-  }
-  return nullptr;
-}
 
-std::vector<double> Times(const Actor& a) {
-  std::vector<double> t;
-  for (const ActorState& s : a.states) t.push_back(s.t);
-  return t;
-}
 
 constexpr char kAv[] = "00000000-0000-0000-0000-000000000000";
 constexpr char kAgent[] = "00000000-0000-0000-0000-000000000001";

@@ -10,6 +10,7 @@
 #include "gtest/gtest.h"
 #include "lanercnn/mapdb/file_io.h"
 #include "lanercnn/scenes/readers.h"
+#include "scenes/scene_test_util.h"
 #include "test_support.h"
 
 namespace lanercnn::scenes {
@@ -21,18 +22,7 @@ using ::testing::Contains;
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
 
-const Actor* FindActor(const Scene& scene, std::string_view id) {
-  for (const Actor& a : scene.actors) {
-    if (a.id == id) return &a;
-  }
-  return nullptr;
-}
 
-std::vector<double> Times(const Actor& a) {
-  std::vector<double> t;
-  for (const ActorState& s : a.states) t.push_back(s.t);
-  return t;
-}
 
 ReadResult Read(const std::string& fixture, bool sensor, const std::string& map_id) {
   const std::string path = lanercnn::testing::FixturePath(fixture).string();
