@@ -70,6 +70,21 @@ void Flatten(const std::vector<std::vector<int32_t>>& after, NodeEdges& suc, Nod
 
 }  // namespace
 
+void BuildDilatedRelations(std::vector<std::vector<int32_t>> after,
+                           std::array<NodeEdges, kNumScales>& suc,
+                           std::array<NodeEdges, kNumScales>& pre) {
+  for (auto& list : after) {
+    std::sort(list.begin(), list.end());
+    list.erase(std::unique(list.begin(), list.end()), list.end());
+  }
+  for (int scale = 0; scale < kNumScales; ++scale) {
+    suc[scale] = NodeEdges{};
+    pre[scale] = NodeEdges{};
+    if (scale > 0) after = Square(after);
+    Flatten(after, suc[scale], pre[scale]);
+  }
+}
+
 RegionGraph::RegionGraph(RegionData data)
     : map_id_(std::move(data.map_id)),
       map_version_(data.map_version),
@@ -141,10 +156,7 @@ RegionGraph::RegionGraph(RegionData data)
     std::sort(list.begin(), list.end());
     list.erase(std::unique(list.begin(), list.end()), list.end());
   }
-  for (int scale = 0; scale < kNumScales; ++scale) {
-    if (scale > 0) after = Square(after);
-    Flatten(after, suc_[scale], pre_[scale]);
-  }
+  BuildDilatedRelations(std::move(after), suc_, pre_);
   for (int32_t i = 0; i < n; ++i) {
     if (data.segment_left[i] >= 0) {
       const int32_t j = FindByMapIndex(data.segment_left[i]);

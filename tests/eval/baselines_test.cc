@@ -7,8 +7,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
+#include <limits>
+#include <memory>
 #include <numbers>
 #include <random>
 #include <string>
@@ -833,7 +834,7 @@ TEST_F(InteractionBaselinesTest, DISABLED_ParameterComparison) {
   LoadWindows(4, 4000);
   ASSERT_FALSE(windows_.empty());
   std::printf("Velocity estimate (constant velocity):\n");
-  if (std::getenv("LANERCNN_SWEEP_LF_ONLY") == nullptr) {
+  {
     ConstantVelocityPredictor given;
     Print("given vx/vy", Evaluate(given));
     for (int fit : {2, 3, 5, 10}) {
@@ -846,7 +847,6 @@ TEST_F(InteractionBaselinesTest, DISABLED_ParameterComparison) {
   }
   std::printf("CTRV:\n");
   for (bool given : {true, false}) {
-    if (std::getenv("LANERCNN_SWEEP_LF_ONLY") != nullptr) break;
     for (int yaw_steps : {3, 5, 10}) {
       for (double max_yaw : {0.5, 1.0}) {
         MotionEstimateOptions o;

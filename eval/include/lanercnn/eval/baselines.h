@@ -140,7 +140,9 @@ struct LaneFollowingOptions {
   // scored kept).
   double duplicate_end_distance_m = 2.0;
   // The initial lateral offset from the centreline decays linearly to 0 over
-  // this time; <= 0 means the whole horizon.
+  // this time; <= 0 means the whole horizon (the specified baseline).
+  // Keeping the offset (1e9) plus lateral_velocity_tau_s = 1 measured 2.6-3.9%
+  // lower minFDE6 on INTERACTION and Argoverse 1 (docs/evaluation.md).
   double offset_decay_s = 0.0;
   // > 0: the actor's lateral speed relative to the path at the start
   // (speed * sin(heading misalignment)) adds an offset that grows as

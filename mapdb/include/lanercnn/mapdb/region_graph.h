@@ -80,6 +80,13 @@ struct RegionData {
   std::vector<LaneRelation> lane_relations;  // Map lane indices.
 };
 
+// From hop-1 successor lists (after[u] = nodes right after u), the pre/suc
+// edges at hops 1, 2, 4, ..., 32 by repeated boolean squaring. Used by the
+// region and by any sub-graph (a LaneRoI) that recomputes them on itself.
+void BuildDilatedRelations(std::vector<std::vector<int32_t>> after,
+                           std::array<NodeEdges, kNumScales>& suc,
+                           std::array<NodeEdges, kNumScales>& pre);
+
 class RegionGraph {
  public:
   // Builds relations and the spatial index.
