@@ -255,6 +255,13 @@ class MapStore::Connection {
     return c;
   }
   sqlite3* db() const { return db_; }
+  // A statement stepped to a row but never reset keeps its read snapshot
+  // open: the connection would go on seeing an old map, and its next
+  // BEGIN IMMEDIATE fails with SQLITE_BUSY_SNAPSHOT. Every connection is
+  // reset before it goes back to the pool.
+  void ResetAll() {
+    for (auto& [sql, statement] : statements_) statement.Reset();
+  }
   // Prepared once per connection; `sql` must be a string literal.
   absl::StatusOr<Statement*> Get(const char* sql) {
     auto it = statements_.find(sql);
@@ -340,6 +347,7 @@ absl::StatusOr<MapStore::Lease> MapStore::Borrow() {
 }
 
 void MapStore::Return(std::unique_ptr<Connection> c) {
+  c->ResetAll();
   std::lock_guard<std::mutex> lock(pool_mutex_);
   if (static_cast<int>(pool_.size()) < options_.max_connections) pool_.push_back(std::move(c));
 }

@@ -217,6 +217,23 @@ TEST_F(MapStoreTest, ValidateReportsConnectivity) {
   EXPECT_THAT(report->warnings, ::testing::Contains(HasSubstr("4 disconnected parts")));
 }
 
+// A second store on the same file (another process, e.g. a server replica)
+// sees every new version: no connection keeps an old snapshot open.
+TEST_F(MapStoreTest, AnotherStoreSeesNewVersions) {
+  IngestSmall("m");
+  MapStore::Options ro;
+  ro.read_only = true;
+  auto reader = MapStore::Open(path_, ro);
+  ASSERT_TRUE(reader.ok()) << reader.status();
+  for (int version = 1; version <= 3; ++version) {
+    auto region = (*reader)->LoadRegion("m", {-1, -1, 21, 8});
+    ASSERT_TRUE(region.ok()) << region.status();
+    EXPECT_EQ(region->map_version(), version);
+    EXPECT_EQ((*reader)->GetMap("m")->version, version);
+    IngestSmall("m");
+  }
+}
+
 // Readers running during re-ingests always see one whole version.
 TEST_F(MapStoreTest, ReadersNeverSeeHalfAMap) {
   LaneGraph two = testing::MakeSmallGraph();
