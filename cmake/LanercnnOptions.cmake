@@ -2,6 +2,10 @@
 # `lanercnn_options` interface library so third-party code is not affected.
 add_library(lanercnn_options INTERFACE)
 target_compile_options(lanercnn_options INTERFACE -Wall -Wextra -Wpedantic)
+# GCC 12 reports -Wmaybe-uninitialized inside its own avx512fintrin.h when
+# Eigen's AVX-512 kernels are inlined (GCC bug 105593, _mm512_undefined_ps);
+# the warning is noise there and cannot be silenced per header.
+target_compile_options(lanercnn_options INTERFACE $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
 # Boost 1.74 geometry includes headers it deprecated itself; the notice is noise.
 target_compile_definitions(lanercnn_options INTERFACE BOOST_ALLOW_DEPRECATED_HEADERS)
 if(LANERCNN_ISA)
