@@ -95,7 +95,7 @@ absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const Evaluation
                                                                     : options.splits_dir);
   if (!splits.ok()) return splits.status();
   std::unique_ptr<mapdb::MapStore> store;
-  if (!options.map_store.empty()) {
+  if (!options.map_store.empty() && predictor.uses_map()) {
     auto opened = mapdb::MapStore::Open(options.map_store.string());
     if (!opened.ok()) return opened.status();
     store = std::move(*opened);
@@ -114,32 +114,42 @@ absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const Evaluation
       recordings.push_back(std::move(r));
     }
   }
-  std::vector<std::pair<uint64_t, std::string>> candidates;
-  for (const scenes::Recording& r : recordings) {
-    auto read = scenes::LoadRecording(r);
-    if (!read.ok()) return read.status();
-    for (const scenes::Window& w : scenes::MakeWindows(read->scene, options.windows)) {
-      if (options.window_ids && !options.window_ids->count(w.id)) continue;
-      candidates.emplace_back(Fnv1a(w.id, Fnv1a(std::to_string(options.seed))), w.id);
+  // Pass 1, only to draw a sample: the ids of every window, ranked by a
+  // seeded hash. Without a cap every (listed) window is kept and the
+  // recordings are read once.
+  const bool sampled = options.max_windows > 0;
+  std::set<std::string> sample;
+  if (sampled) {
+    std::vector<std::pair<uint64_t, std::string>> candidates;
+    for (const scenes::Recording& r : recordings) {
+      auto read = scenes::LoadRecording(r);
+      if (!read.ok()) return read.status();
+      for (const scenes::Window& w : scenes::MakeWindows(read->scene, options.windows)) {
+        if (options.window_ids && !options.window_ids->count(w.id)) continue;
+        candidates.emplace_back(Fnv1a(w.id, Fnv1a(std::to_string(options.seed))), w.id);
+      }
     }
+    if (static_cast<int64_t>(candidates.size()) > options.max_windows) {
+      std::sort(candidates.begin(), candidates.end());
+      candidates.resize(options.max_windows);
+    }
+    for (auto& c : candidates) sample.insert(std::move(c.second));
   }
-  std::set<std::string> chosen;
-  if (options.max_windows > 0 && static_cast<int64_t>(candidates.size()) > options.max_windows) {
-    std::sort(candidates.begin(), candidates.end());
-    candidates.resize(options.max_windows);
-  }
-  for (auto& c : candidates) chosen.insert(std::move(c.second));
+  auto chosen = [&](const std::string& id) {
+    if (sampled) return sample.count(id) > 0;
+    return !options.window_ids || options.window_ids->count(id) > 0;
+  };
 
   // Pass 2: predict and score the chosen windows.
   PredictionContext context{store.get(), options.num_modes};
   std::set<std::string> maps_checked;
-  EvaluationProgress progress{0, static_cast<int64_t>(chosen.size()), 0.0};
+  EvaluationProgress progress{0, sampled ? static_cast<int64_t>(sample.size()) : 0, 0.0};
   auto last_report = Clock::now();
   for (const scenes::Recording& r : recordings) {
     auto read = scenes::LoadRecording(r);
     if (!read.ok()) return read.status();
     std::vector<scenes::Window> windows = scenes::MakeWindows(read->scene, options.windows);
-    std::erase_if(windows, [&](const scenes::Window& w) { return !chosen.count(w.id); });
+    std::erase_if(windows, [&](const scenes::Window& w) { return !chosen(w.id); });
     if (windows.empty()) continue;
     ++result.recordings;
     result.reads.Merge(read->report);

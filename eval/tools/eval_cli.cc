@@ -108,8 +108,9 @@ int RunEvaluation(const RunArgs& args, const std::string& command_line) {
   options.max_windows = args.max_windows;
   options.seed = args.seed;
   options.num_modes = args.k;
-  options.metrics.ks = args.k >= 6 ? std::vector<size_t>{1, static_cast<size_t>(args.k)}
-                                   : std::vector<size_t>{1, 6};
+  // Metrics stay at K = 1 and 6 whatever --k asks the predictor for (1..6):
+  // a smaller --k shows up as "fewer modes than 6" in the table's note.
+  options.metrics.ks = {1, 6};
   options.map_store = args.maps;
   options.splits_dir = args.splits;
   if (!args.windows_file.empty()) {
@@ -138,10 +139,15 @@ int RunEvaluation(const RunArgs& args, const std::string& command_line) {
   const bool tty = isatty(STDERR_FILENO);
   options.progress = [tty](const EvaluationProgress& p) {
     const double rate = p.seconds > 0 ? p.windows_done / p.seconds : 0.0;
-    const double eta = rate > 0 ? (p.windows_total - p.windows_done) / rate : 0.0;
-    std::fprintf(stderr, "%seval: %lld/%lld windows, %.1f windows/s, ETA %.0f s%s",
-                 tty ? "\r" : "", static_cast<long long>(p.windows_done),
-                 static_cast<long long>(p.windows_total), rate, eta, tty ? "   " : "\n");
+    if (p.windows_total > 0) {
+      const double eta = rate > 0 ? (p.windows_total - p.windows_done) / rate : 0.0;
+      std::fprintf(stderr, "%seval: %lld/%lld windows, %.1f windows/s, ETA %.0f s%s",
+                   tty ? "\r" : "", static_cast<long long>(p.windows_done),
+                   static_cast<long long>(p.windows_total), rate, eta, tty ? "   " : "\n");
+    } else {
+      std::fprintf(stderr, "%seval: %lld windows, %.1f windows/s%s", tty ? "\r" : "",
+                   static_cast<long long>(p.windows_done), rate, tty ? "   " : "\n");
+    }
   };
   // Pictures of chosen windows: the first --render windows, plus any named.
   std::set<std::string> named(args.render_windows.begin(), args.render_windows.end());

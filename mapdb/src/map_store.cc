@@ -383,6 +383,18 @@ MapInfo ReadMapInfo(const Statement& s) {
   return info;
 }
 
+// The attribute columns turn, is_intersection, traffic_control, lane_type,
+// speed_limit_mps, starting at column `first`.
+LaneAttributes ReadLaneAttributes(const Statement& s, int first) {
+  LaneAttributes a;
+  a.turn = static_cast<TurnDirection>(s.Int(first));
+  a.is_intersection = s.Int(first + 1) != 0;
+  a.traffic_control = static_cast<TrafficControl>(s.Int(first + 2));
+  a.lane_type = static_cast<LaneType>(s.Int(first + 3));
+  if (!s.IsNull(first + 4)) a.speed_limit_mps = s.Double(first + 4);
+  return a;
+}
+
 // map_key and MapInfo of `map_id`, NotFound when absent.
 template <typename Conn>
 absl::StatusOr<std::pair<int64_t, MapInfo>> FindMap(Conn& c, std::string_view map_id) {
@@ -666,11 +678,7 @@ absl::StatusOr<LaneGraph> MapStore::LoadLaneGraph(std::string_view map_id) {
       if (!row) break;
       Lane lane;
       lane.source_id = stmt->Text(1);
-      lane.attributes.turn = static_cast<TurnDirection>(stmt->Int(2));
-      lane.attributes.is_intersection = stmt->Int(3) != 0;
-      lane.attributes.traffic_control = static_cast<TrafficControl>(stmt->Int(4));
-      lane.attributes.lane_type = static_cast<LaneType>(stmt->Int(5));
-      if (!stmt->IsNull(6)) lane.attributes.speed_limit_mps = stmt->Double(6);
+      lane.attributes = ReadLaneAttributes(*stmt, 2);
       lane.centerline = UnpackPolyline(stmt->Blob(7));
       lane.left_boundary = UnpackPolyline(stmt->Blob(8));
       lane.right_boundary = UnpackPolyline(stmt->Blob(9));
@@ -835,11 +843,7 @@ absl::StatusOr<RegionGraph> MapStore::LoadRegion(std::string_view map_id, const 
     RegionLane& lane = data.lanes[i];
     lane.map_index = lane_order[i];
     lane.source_id = lane_stmt->Text(0);
-    lane.attributes.turn = static_cast<TurnDirection>(lane_stmt->Int(1));
-    lane.attributes.is_intersection = lane_stmt->Int(2) != 0;
-    lane.attributes.traffic_control = static_cast<TrafficControl>(lane_stmt->Int(3));
-    lane.attributes.lane_type = static_cast<LaneType>(lane_stmt->Int(4));
-    if (!lane_stmt->IsNull(5)) lane.attributes.speed_limit_mps = lane_stmt->Double(5);
+    lane.attributes = ReadLaneAttributes(*lane_stmt, 1);
     lane.map_segment_count = static_cast<int32_t>(lane_stmt->Int(7));
     lane_ranges[i] = {static_cast<int32_t>(lane_stmt->Int(6)), lane.map_segment_count};
   }

@@ -81,6 +81,7 @@ TEST_F(HarnessTest, ConstantVelocityIsExactOnStraightTracksAndPredictionsRecompu
   EXPECT_EQ(result->windows, 4);
   EXPECT_EQ(result->targets, 12);
   EXPECT_EQ(result->recordings, 1);
+  EXPECT_FALSE(fs::exists(root_ / "maps.db")) << "a map-free predictor opens no map store";
 
   // Recompute minFDE1 from the predictions file alone.
   std::istringstream lines(predictions.str());

@@ -96,6 +96,7 @@ class ConstantVelocityPredictor : public Predictor {
  public:
   explicit ConstantVelocityPredictor(MotionEstimateOptions options = {}) : options_(options) {}
   std::string name() const override { return "constant_velocity"; }
+  bool uses_map() const override { return false; }
   absl::StatusOr<std::vector<MultiModalPrediction>> Predict(
       const scenes::Window& window, const PredictionContext& context) override;
 
@@ -113,6 +114,7 @@ class CtrvPredictor : public Predictor {
  public:
   explicit CtrvPredictor(MotionEstimateOptions options = {}) : options_(options) {}
   std::string name() const override { return "ctrv"; }
+  bool uses_map() const override { return false; }
   absl::StatusOr<std::vector<MultiModalPrediction>> Predict(
       const scenes::Window& window, const PredictionContext& context) override;
 

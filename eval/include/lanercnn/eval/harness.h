@@ -7,8 +7,8 @@
 // (showing it only the past: PastOnly), and accumulates the metrics per
 // source and overall. It can write every prediction as one JSON line so
 // anyone can recompute the metrics (docs/evaluation.md: predictions format).
-// Maps are ingested into `map_store` on demand (and re-ingested when the map
-// file's SHA-256 changed).
+// Maps are ingested into `map_store` on demand for predictors that use maps
+// (and re-ingested when the map file's SHA-256 changed).
 #ifndef LANERCNN_EVAL_HARNESS_H_
 #define LANERCNN_EVAL_HARNESS_H_
 
@@ -33,7 +33,7 @@ namespace lanercnn::eval {
 
 struct EvaluationProgress {
   int64_t windows_done = 0;
-  int64_t windows_total = 0;
+  int64_t windows_total = 0;  // Known only when sampling (max_windows); else 0.
   double seconds = 0.0;
 };
 

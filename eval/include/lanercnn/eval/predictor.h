@@ -33,6 +33,9 @@ class Predictor {
  public:
   virtual ~Predictor() = default;
   virtual std::string name() const = 0;
+  // Whether Predict reads context.store; the harness fills the store with
+  // the windows' maps only for predictors that do.
+  virtual bool uses_map() const { return true; }
   virtual absl::StatusOr<std::vector<MultiModalPrediction>> Predict(
       const scenes::Window& window, const PredictionContext& context) = 0;
 };
