@@ -29,22 +29,25 @@ absl::StatusOr<ActorFrame> ActorFrameOf(const scenes::Window& window,
     const double dy = present.y - s.y;
     if (std::hypot(dx, dy) >= 0.1) {
       frame.heading = std::atan2(dy, dx);
-      break;
+      return frame;
     }
   }
+  frame.heading_observed = false;
   return frame;
 }
 
 absl::StatusOr<Eigen::MatrixXf> NodeFeatures(const mapdb::RegionGraph& region, const LaneRoi& roi,
                                              const scenes::Window& window,
                                              const scenes::WindowTrack& track,
-                                             const FeatureOptions& options) {
+                                             const FeatureOptions& options,
+                                             const ActorFrame* given_frame) {
   if (options.past_steps < 2 || options.past_steps > window.past_steps) {
     return absl::InvalidArgumentError(absl::StrFormat(
         "feature past_steps %d must be in [2, %d] (the window's past)", options.past_steps,
         window.past_steps));
   }
-  auto frame_or = ActorFrameOf(window, track);
+  auto frame_or = given_frame != nullptr ? absl::StatusOr<ActorFrame>(*given_frame)
+                                         : ActorFrameOf(window, track);
   if (!frame_or.ok()) return frame_or.status();
   const ActorFrame frame = *frame_or;
   const double c = std::cos(frame.heading), s = std::sin(frame.heading);

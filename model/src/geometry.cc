@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <numbers>
 #include <utility>
@@ -452,8 +453,31 @@ absl::StatusOr<FrenetFrame> FrenetFrame::FromCurve(const QuadraticBezier& curve,
   constexpr int kMaxPieces = 4096;
   const int pieces =
       static_cast<int>(std::clamp(std::ceil(total / max_spacing), 1.0, double{kMaxPieces}));
-  std::vector<double> stations;
-  std::vector<Vec2> points = curve.SampleByArcLength(pieces, &stations);
+  std::vector<double> uniform;
+  curve.SampleByArcLength(pieces, &uniform);
+  // Pieces are split further until the tangent turns by at most kMaxTurn
+  // across each: at a hairpin's apex (curvature radius below the spacing) a
+  // chord could otherwise point more than 90 degrees away from the curve's
+  // tangent and the blended normals would fold over.
+  constexpr double kMaxTurn = 0.35;  // Radians, about 20 degrees.
+  constexpr double kMinPiece = 1e-6;  // Metres.
+  std::vector<double> stations = {uniform.front()};
+  std::function<void(double, double, int)> refine = [&](double a, double b, int depth) {
+    const double turn = std::abs(HeadingDifference(HeadingOf(curve.TangentAtArcLength(a)),
+                                                   HeadingOf(curve.TangentAtArcLength(b))));
+    if (turn > kMaxTurn && b - a > kMinPiece && depth < 24 &&
+        stations.size() < static_cast<size_t>(4 * kMaxPieces)) {
+      const double mid = 0.5 * (a + b);
+      refine(a, mid, depth + 1);
+      refine(mid, b, depth + 1);
+      return;
+    }
+    stations.push_back(b);
+  };
+  for (size_t k = 1; k < uniform.size(); ++k) refine(uniform[k - 1], uniform[k], 0);
+  std::vector<Vec2> points;
+  points.reserve(stations.size());
+  for (double st : stations) points.push_back(curve.PointAtArcLength(st));
   // The curve's own normals rather than chord bisectors: the frame is then the
   // curve's Frenet frame at every vertex, and the extensions leave along the
   // exact end tangents instead of the last chord's direction.

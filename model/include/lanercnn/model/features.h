@@ -45,6 +45,10 @@ struct ActorFrame {
   double x = 0.0;
   double y = 0.0;
   double heading = 0.0;
+  // False when neither a recorded heading nor a displacement gave it (a
+  // parked actor, one seen once): heading is then 0 in the map frame, which
+  // callers with a map replace by the lane's direction (EncodeScene).
+  bool heading_observed = true;
 };
 
 // The actor frame of `track`: its present position, and its present heading
@@ -52,11 +56,13 @@ struct ActorFrame {
 // else 0. InvalidArgument when the present step is not valid.
 absl::StatusOr<ActorFrame> ActorFrameOf(const scenes::Window& window, const scenes::WindowTrack& track);
 
-// Features of `roi`'s nodes for `track` (the window's past steps only).
+// Features of `roi`'s nodes for `track` (the window's past steps only), in
+// `frame` when given, else in ActorFrameOf(window, track).
 absl::StatusOr<Eigen::MatrixXf> NodeFeatures(const mapdb::RegionGraph& region, const LaneRoi& roi,
                                              const scenes::Window& window,
                                              const scenes::WindowTrack& track,
-                                             const FeatureOptions& options = {});
+                                             const FeatureOptions& options = {},
+                                             const ActorFrame* frame = nullptr);
 
 }  // namespace lanercnn::model
 

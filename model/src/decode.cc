@@ -1,0 +1,217 @@
+#include "lanercnn/model/decode.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "absl/strings/str_format.h"
+
+namespace lanercnn::model {
+namespace {
+
+float Sigmoid(float x) { return 1.f / (1.f + std::exp(-x)); }
+
+Vec2 ToMap(const ActorFrame& f, const Vec2& p) {
+  const double c = std::cos(f.heading), s = std::sin(f.heading);
+  return Vec2(f.x + c * p.x() - s * p.y(), f.y + s * p.x() + c * p.y());
+}
+
+ActorForecast KinematicFallback(const scenes::Window& window, int32_t track_index,
+                                absl::Status reason, int future_steps) {
+  ActorForecast out;
+  out.track_index = track_index;
+  out.status = std::move(reason);
+  const scenes::WindowTrack& track = window.tracks[track_index];
+  auto frame = ActorFrameOf(window, track);
+  if (!frame.ok()) return out;  // Not observed now: nothing to extrapolate.
+  const double v = EstimatePresentSpeed(window, track);
+  ModeForecast mode;
+  mode.probability = 1.0;
+  for (int k = 1; k <= future_steps; ++k) {
+    mode.positions.push_back(ToMap(*frame, Vec2(v * k * window.dt, 0.0)));
+  }
+  mode.goal = mode.positions.back();
+  out.modes.push_back(std::move(mode));
+  return out;
+}
+
+}  // namespace
+
+Goal GoalOfNode(const SceneInput& input, int actor, int32_t local, const NetworkOutput& output) {
+  const EncodedActor& a = input.actors[actor];
+  const int32_t row = a.first_node + local;
+  const PoolVector& node = input.node_geometry[row];
+  const auto r = output.goal_residuals.row(row);
+  const double c = std::cos(node.heading), s = std::sin(node.heading);
+  Goal g;
+  g.node = local;
+  g.logit = output.goal_logits[row];
+  g.position = Vec2(node.x + c * r[0] - s * r[1], node.y + s * r[0] + c * r[1]);
+  g.heading = WrapAngle(node.heading + std::atan2(r[2], r[3]));
+  return g;
+}
+
+std::vector<Goal> SelectGoals(const SceneInput& input, int actor, const NetworkOutput& output,
+                              int num_modes, double dedup_m) {
+  const EncodedActor& a = input.actors[actor];
+  std::vector<int32_t> order(a.num_nodes);
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int32_t x, int32_t y) {
+    return output.goal_logits[a.first_node + x] > output.goal_logits[a.first_node + y];
+  });
+  std::vector<Goal> accepted, dropped;
+  for (int32_t local : order) {
+    if (static_cast<int>(accepted.size()) == num_modes) break;
+    Goal g = GoalOfNode(input, actor, local, output);
+    const bool close = std::any_of(accepted.begin(), accepted.end(), [&](const Goal& o) {
+      return (o.position - g.position).norm() < dedup_m;
+    });
+    // Only the first num_modes dropped goals can ever be needed.
+    if (close) {
+      if (static_cast<int>(dropped.size()) < num_modes) dropped.push_back(g);
+    } else {
+      accepted.push_back(g);
+    }
+  }
+  for (const Goal& g : dropped) {
+    if (static_cast<int>(accepted.size()) == num_modes) break;
+    accepted.push_back(g);
+  }
+  std::stable_sort(accepted.begin(), accepted.end(),
+                   [](const Goal& x, const Goal& y) { return x.logit > y.logit; });
+  return accepted;
+}
+
+absl::StatusOr<Proposal> ProposeTrajectory(const Vec2& goal, double goal_heading, double speed_mps,
+                                           const ModelConfig& config) {
+  auto bezier = MakeBezierProposalFromHeadings(Vec2(0, 0), 0.0, goal, goal_heading);
+  if (!bezier.ok()) return bezier.status();
+  auto rollout = RolloutConstantAcceleration(bezier->curve, speed_mps, config.horizon_s(),
+                                             config.future_steps);
+  if (!rollout.ok()) return rollout.status();
+  auto frame = FrenetFrame::FromCurve(bezier->curve);
+  if (!frame.ok()) return frame.status();
+  return Proposal{*std::move(bezier), *std::move(rollout), *std::move(frame)};
+}
+
+std::vector<PoolVector> WaypointVectors(const Rollout& rollout) {
+  std::vector<PoolVector> out;
+  Vec2 previous(0, 0);
+  for (size_t k = 0; k < rollout.positions.size(); ++k) {
+    const Vec2& p = rollout.positions[k];
+    const Vec2 step = p - previous;
+    const Vec2 mid = 0.5 * (p + previous);
+    const double len = step.norm();
+    out.push_back({mid.x(), mid.y(), len >= 1e-3 ? HeadingOf(step) : rollout.headings[k], len});
+    previous = p;
+  }
+  return out;
+}
+
+PoolPairs BuildRefinePairs(const SceneInput& input, const std::vector<int>& actors,
+                           const std::vector<std::vector<Proposal>>& proposals) {
+  const int t = input.config.future_steps;
+  PoolPairs pairs;
+  pairs.pose.resize(0, kPoseDim);
+  int32_t item = 0;
+  for (size_t i = 0; i < actors.size(); ++i) {
+    const EncodedActor& a = input.actors[actors[i]];
+    const std::span<const PoolVector> nodes(input.node_geometry.data() + a.first_node,
+                                            static_cast<size_t>(a.num_nodes));
+    for (const Proposal& p : proposals[i]) {
+      AppendPairs(BuildPoolPairs(WaypointVectors(p.rollout), nodes, input.config.refine_radius_m),
+                  item * t, a.first_node, pairs);
+      ++item;
+    }
+  }
+  pairs.num_targets = item * t;
+  return pairs;
+}
+
+absl::StatusOr<std::vector<ActorForecast>> Decode(const NetworkWeights& weights,
+                                                  const SceneInput& input,
+                                                  const NetworkOutput& output,
+                                                  const scenes::Window& window,
+                                                  std::span<const int32_t> tracks, int num_modes) {
+  const ModelConfig& config = weights.config;
+  const int t = config.future_steps;
+  std::vector<int> actor_of_track(window.tracks.size(), -1);
+  for (size_t a = 0; a < input.actors.size(); ++a) actor_of_track[input.actors[a].track_index] = static_cast<int>(a);
+  std::vector<const SkippedActor*> skipped_of_track(window.tracks.size(), nullptr);
+  for (const SkippedActor& s : input.skipped) skipped_of_track[s.track_index] = &s;
+
+  std::vector<int> actors;
+  std::vector<std::vector<Goal>> goals;
+  std::vector<std::vector<Proposal>> proposals;
+  for (int32_t track : tracks) {
+    if (track < 0 || track >= static_cast<int32_t>(window.tracks.size())) {
+      return absl::InvalidArgumentError(absl::StrFormat("track index %d out of range", track));
+    }
+    const int a = actor_of_track[track];
+    if (a < 0) continue;
+    actors.push_back(a);
+    goals.push_back(SelectGoals(input, a, output, num_modes, config.goal_dedup_m));
+    std::vector<Proposal> ps;
+    for (const Goal& g : goals.back()) {
+      auto p = ProposeTrajectory(g.position, g.heading, input.actors[a].speed_mps, config);
+      if (!p.ok()) {
+        return absl::InternalError(absl::StrFormat("actor %s: proposal failed: %s",
+                                                   window.tracks[track].id, p.status().message()));
+      }
+      ps.push_back(*std::move(p));
+    }
+    proposals.push_back(std::move(ps));
+  }
+
+  RowMatrix residuals;
+  if (config.use_refinement) {
+    const PoolPairs pairs = BuildRefinePairs(input, actors, proposals);
+    residuals = RefineForward(weights, output.node_features, pairs, pairs.num_targets / t);
+  }
+
+  std::vector<ActorForecast> out;
+  int32_t item = 0;
+  size_t next = 0;
+  for (int32_t track : tracks) {
+    const int a = actor_of_track[track];
+    if (a < 0) {
+      absl::Status reason = skipped_of_track[track] != nullptr
+                                ? skipped_of_track[track]->reason
+                                : absl::FailedPreconditionError("actor was not encoded");
+      out.push_back(KinematicFallback(window, track, std::move(reason), t));
+      continue;
+    }
+    const EncodedActor& actor = input.actors[a];
+    ActorForecast f;
+    f.track_index = track;
+    double total = 0.0;
+    for (size_t m = 0; m < proposals[next].size(); ++m, ++item) {
+      const Proposal& p = proposals[next][m];
+      const Goal& g = goals[next][m];
+      std::vector<Vec2> points = p.rollout.positions;
+      if (config.use_refinement) {
+        std::vector<Vec2> sd(t);
+        for (int k = 0; k < t; ++k) sd[k] = Vec2(residuals(item, 2 * k), residuals(item, 2 * k + 1));
+        auto refined = ApplyFrenetResiduals(p.frame, p.rollout.arc_lengths, sd);
+        if (!refined.ok()) return refined.status();
+        points = *std::move(refined);
+      }
+      ModeForecast mode;
+      for (const Vec2& q : points) mode.positions.push_back(ToMap(actor.frame, q));
+      mode.goal = ToMap(actor.frame, g.position);
+      mode.goal_node = actor.roi.nodes[g.node];
+      mode.rule = p.bezier.rule;
+      mode.probability = Sigmoid(g.logit);
+      total += mode.probability;
+      f.modes.push_back(std::move(mode));
+    }
+    for (ModeForecast& m : f.modes) {
+      m.probability = total > 0 ? m.probability / total : 1.0 / static_cast<double>(f.modes.size());
+    }
+    ++next;
+    out.push_back(std::move(f));
+  }
+  return out;
+}
+
+}  // namespace lanercnn::model
