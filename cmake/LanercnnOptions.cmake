@@ -6,6 +6,12 @@ target_compile_options(lanercnn_options INTERFACE -Wall -Wextra -Wpedantic)
 # Eigen's AVX-512 kernels are inlined (GCC bug 105593, _mm512_undefined_ps);
 # the warning is noise there and cannot be silenced per header.
 target_compile_options(lanercnn_options INTERFACE $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
+# The engine parallelises its own loops (row chunks under OpenMP, each chunk's
+# GEMM on one thread): Eigen's internal GEMM threading would nest inside them,
+# and on small products it costs more than it gains, badly so on a busy
+# machine. One definition for every target keeps Eigen's templates identical
+# across translation units.
+target_compile_definitions(lanercnn_options INTERFACE EIGEN_DONT_PARALLELIZE)
 # Boost 1.74 geometry includes headers it deprecated itself; the notice is noise.
 target_compile_definitions(lanercnn_options INTERFACE BOOST_ALLOW_DEPRECATED_HEADERS)
 if(LANERCNN_ISA)

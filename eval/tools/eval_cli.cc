@@ -1,13 +1,14 @@
 // lanercnn-eval: scores a predictor on recorded data, and writes the splits.
 //
-//   lanercnn-eval run --predictor NAME [--data DIR] [--sources a,b] [--split val|train|all]
+//   lanercnn-eval run --predictor NAME [--weights FILE | --random-weights SEED] [--data DIR] [--sources a,b] [--split val|train|all]
 //                     [--k 6] [--past 20] [--future 30] [--stride 10] [--targets vehicles|focal|all]
 //                     [--max-windows N] [--seed S] [--max-windows-per-track N] [--windows FILE]
 //                     [--maps DB] [--splits DIR] [--out DIR] [--predictions FILE.jsonl]
 //                     [--render N] [--render-window ID]...
 //   lanercnn-eval write-splits [--data DIR] [--sources a,b] [--out scenes/splits]
 //
-// Predictors: constant_velocity, ctrv, lane_following.
+// Predictors: constant_velocity, ctrv, lane_following, and lanercnn (the engine: a weights
+// file, or seeded random weights to exercise the pipeline).
 #include <unistd.h>
 
 #include <cstdio>
@@ -25,6 +26,7 @@
 
 #include "absl/strings/str_format.h"
 #include "lanercnn/eval/baselines.h"
+#include "lanercnn/eval/lanercnn_predictor.h"
 #include "lanercnn/eval/harness.h"
 #include "lanercnn/eval/render.h"
 #include "lanercnn/mapdb/map_store.h"
@@ -63,6 +65,8 @@ struct RunArgs {
   std::string sources = "interaction";
   std::string split = "val";
   std::string predictor;
+  std::string weights;
+  int64_t random_weights = -1;
   int k = 6;
   int past = 20;
   int future = 30;
@@ -85,8 +89,34 @@ int RunEvaluation(const RunArgs& args, const std::string& command_line) {
   if (!sources.ok()) return Fail(sources.status());
   auto split = scenes::ParseSplit(args.split);
   if (!split.ok()) return Fail(split.status());
-  auto predictor = MakeBaseline(args.predictor);
-  if (!predictor.ok()) return Fail(predictor.status());
+  std::unique_ptr<Predictor> predictor;
+  LaneRcnnPredictor* engine_predictor = nullptr;
+  if (args.predictor == "lanercnn") {
+    if (args.weights.empty() == (args.random_weights < 0)) {
+      std::cerr << "lanercnn-eval: error: --predictor lanercnn needs exactly one of --weights FILE "
+                   "or --random-weights SEED\n";
+      return 2;
+    }
+    std::unique_ptr<LaneRcnnPredictor> p;
+    if (!args.weights.empty()) {
+      auto loaded = MakeLaneRcnnPredictor(args.weights);
+      if (!loaded.ok()) return Fail(loaded.status());
+      p = *std::move(loaded);
+    } else {
+      p = MakeRandomLaneRcnnPredictor(static_cast<uint32_t>(args.random_weights));
+    }
+    engine_predictor = p.get();
+    predictor = std::move(p);
+  } else {
+    if (!args.weights.empty() || args.random_weights >= 0) {
+      std::cerr << "lanercnn-eval: error: --weights / --random-weights only apply to "
+                   "--predictor lanercnn\n";
+      return 2;
+    }
+    auto baseline = MakeBaseline(args.predictor);
+    if (!baseline.ok()) return Fail(baseline.status());
+    predictor = *std::move(baseline);
+  }
 
   EvaluationOptions options;
   options.data_dir = args.data;
@@ -181,7 +211,7 @@ int RunEvaluation(const RunArgs& args, const std::string& command_line) {
     std::ofstream(render_dir / (name + ".svg")) << svg;
   };
 
-  auto result = Evaluate(**predictor, options);
+  auto result = Evaluate(*predictor, options);
   if (tty) std::fputc('\n', stderr);
   if (!result.ok()) return Fail(result.status());
   const std::string markdown = result->metrics.ToMarkdown();
@@ -191,6 +221,17 @@ int RunEvaluation(const RunArgs& args, const std::string& command_line) {
               static_cast<long long>(result->targets), result->seconds,
               result->seconds > 0 ? result->windows / result->seconds : 0.0,
               result->reads.Summary().c_str());
+  if (engine_predictor != nullptr) {
+    const LaneRcnnStats& st = engine_predictor->stats();
+    const double n = st.windows > 0 ? static_cast<double>(st.windows) : 1.0;
+    std::printf("engine: %lld windows, %lld targets (%lld without a LaneRoI, forecast "
+                "kinematically); mean per window: region %.2f ms, LaneRoI %.2f ms, features %.2f "
+                "ms, network %.2f ms, decode %.2f ms\n",
+                static_cast<long long>(st.windows), static_cast<long long>(st.targets),
+                static_cast<long long>(st.fallback_targets), st.total.region_ms / n,
+                st.total.laneroi_ms / n, st.total.features_ms / n, st.total.network_ms / n,
+                st.total.decode_ms / n);
+  }
   if (result->recordings_unlisted > 0) {
     std::printf("note: %lld recordings are in no split file\n",
                 static_cast<long long>(result->recordings_unlisted));
@@ -246,7 +287,11 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   RunArgs run;
   auto* run_cmd = app.add_subcommand("run", "Evaluate a predictor and write a metrics table");
-  run_cmd->add_option("--predictor", run.predictor, "constant_velocity, ctrv or lane_following")->required();
+  run_cmd->add_option("--predictor", run.predictor,
+                      "constant_velocity, ctrv, lane_following or lanercnn")->required();
+  run_cmd->add_option("--weights", run.weights, "lanercnn: the .safetensors weights file");
+  run_cmd->add_option("--random-weights", run.random_weights,
+                      "lanercnn: seeded random weights instead of a file (pipeline checks only)");
   run_cmd->add_option("--data", run.data, "Data folder laid out like shared/data")->default_val(run.data);
   run_cmd->add_option("--sources", run.sources,
                       "Comma list: interaction, sind, ngsim, highd, exid, argoverse1, argoverse2, argoverse2_sensor")

@@ -118,11 +118,15 @@ PoolPairs BuildRefinePairs(const SceneInput& input, const std::vector<int>& acto
     const EncodedActor& a = input.actors[actors[i]];
     const std::span<const PoolVector> nodes(input.node_geometry.data() + a.first_node,
                                             static_cast<size_t>(a.num_nodes));
+    // All of the actor's proposals in one search (one grid over its nodes).
+    std::vector<PoolVector> steps;
     for (const Proposal& p : proposals[i]) {
-      AppendPairs(BuildPoolPairs(WaypointVectors(p.rollout), nodes, input.config.refine_radius_m),
-                  item * t, a.first_node, pairs);
-      ++item;
+      const std::vector<PoolVector> v = WaypointVectors(p.rollout);
+      steps.insert(steps.end(), v.begin(), v.end());
     }
+    AppendPairs(BuildPoolPairs(steps, nodes, input.config.refine_radius_m), item * t,
+                a.first_node, pairs);
+    item += static_cast<int32_t>(proposals[i].size());
   }
   pairs.num_targets = item * t;
   return pairs;
@@ -141,26 +145,33 @@ absl::StatusOr<std::vector<ActorForecast>> Decode(const NetworkWeights& weights,
   for (const SkippedActor& s : input.skipped) skipped_of_track[s.track_index] = &s;
 
   std::vector<int> actors;
-  std::vector<std::vector<Goal>> goals;
-  std::vector<std::vector<Proposal>> proposals;
   for (int32_t track : tracks) {
     if (track < 0 || track >= static_cast<int32_t>(window.tracks.size())) {
       return absl::InvalidArgumentError(absl::StrFormat("track index %d out of range", track));
     }
-    const int a = actor_of_track[track];
-    if (a < 0) continue;
-    actors.push_back(a);
-    goals.push_back(SelectGoals(input, a, output, num_modes, config.goal_dedup_m));
-    std::vector<Proposal> ps;
-    for (const Goal& g : goals.back()) {
+    if (actor_of_track[track] >= 0) actors.push_back(actor_of_track[track]);
+  }
+  // Goals and proposals, actor by actor in parallel (each writes its own slot).
+  std::vector<std::vector<Goal>> goals(actors.size());
+  std::vector<std::vector<Proposal>> proposals(actors.size());
+  std::vector<absl::Status> failures(actors.size());
+#pragma omp parallel for schedule(dynamic, 1)
+  for (size_t i = 0; i < actors.size(); ++i) {
+    const int a = actors[i];
+    goals[i] = SelectGoals(input, a, output, num_modes, config.goal_dedup_m);
+    for (const Goal& g : goals[i]) {
       auto p = ProposeTrajectory(g.position, g.heading, input.actors[a].speed_mps, config);
       if (!p.ok()) {
-        return absl::InternalError(absl::StrFormat("actor %s: proposal failed: %s",
-                                                   window.tracks[track].id, p.status().message()));
+        failures[i] = absl::InternalError(
+            absl::StrFormat("actor %s: proposal failed: %s",
+                            window.tracks[input.actors[a].track_index].id, p.status().message()));
+        break;
       }
-      ps.push_back(*std::move(p));
+      proposals[i].push_back(*std::move(p));
     }
-    proposals.push_back(std::move(ps));
+  }
+  for (const absl::Status& f : failures) {
+    if (!f.ok()) return f;
   }
 
   RowMatrix residuals;

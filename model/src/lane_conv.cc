@@ -4,6 +4,7 @@
 #include <random>
 
 #include "absl/strings/str_format.h"
+#include "parallel.h"
 
 namespace lanercnn::model {
 
@@ -30,14 +31,16 @@ LaneConvWeights LaneConvWeights::Random(int channels, int relations, uint32_t se
 
 void LayerNormRows(RowMatrix& x, const LayerNormWeights& w) {
   const auto cols = static_cast<float>(x.cols());
-  for (Eigen::Index r = 0; r < x.rows(); ++r) {
-    auto row = x.row(r);
-    const float mean = row.sum() / cols;
-    row.array() -= mean;
-    const float var = row.squaredNorm() / cols;
-    const float inv = 1.f / std::sqrt(var + w.epsilon);
-    row = (row.array() * inv * w.gamma.transpose().array() + w.beta.transpose().array()).matrix();
-  }
+  ForEachRowChunk(x.rows(), 4 * kRowChunk, [&](int64_t begin, int64_t end) {
+    for (Eigen::Index r = begin; r < end; ++r) {
+      auto row = x.row(r);
+      const float mean = row.sum() / cols;
+      row.array() -= mean;
+      const float var = row.squaredNorm() / cols;
+      const float inv = 1.f / std::sqrt(var + w.epsilon);
+      row = (row.array() * inv * w.gamma.transpose().array() + w.beta.transpose().array()).matrix();
+    }
+  });
 }
 
 void AggregateRelations(const RowMatrix& features, const GraphRelations& graph, RowMatrix& out) {
@@ -55,7 +58,43 @@ void AggregateRelations(const RowMatrix& features, const GraphRelations& graph, 
   }
 }
 
+absl::StatusOr<IncomingEdges> CompileIncoming(const GraphRelations& graph) {
+  IncomingEdges in;
+  in.num_nodes = graph.num_nodes;
+  in.num_relations = static_cast<int32_t>(graph.relations.size());
+  in.offsets.assign(static_cast<size_t>(graph.num_nodes) + 1, 0);
+  for (const mapdb::NodeEdges& e : graph.relations) {
+    for (size_t i = 0; i < e.size(); ++i) {
+      if (e.u[i] < 0 || e.u[i] >= graph.num_nodes || e.v[i] < 0 || e.v[i] >= graph.num_nodes) {
+        return absl::InvalidArgumentError(absl::StrFormat(
+            "LaneConv: edge %d -> %d outside %d nodes", e.v[i], e.u[i], graph.num_nodes));
+      }
+      ++in.offsets[e.u[i] + 1];
+    }
+  }
+  for (int32_t u = 0; u < graph.num_nodes; ++u) in.offsets[u + 1] += in.offsets[u];
+  in.relation.resize(in.offsets.back());
+  in.source.resize(in.offsets.back());
+  std::vector<int32_t> fill(in.offsets.begin(), in.offsets.end() - 1);
+  for (int32_t r = 0; r < in.num_relations; ++r) {
+    const mapdb::NodeEdges& e = graph.relations[r];
+    for (size_t i = 0; i < e.size(); ++i) {
+      const int32_t slot = fill[e.u[i]]++;
+      in.relation[slot] = r;
+      in.source[slot] = e.v[i];
+    }
+  }
+  return in;
+}
+
 absl::Status LaneConvForward(const LaneConvWeights& w, const GraphRelations& graph,
+                             RowMatrix& features) {
+  auto incoming = CompileIncoming(graph);
+  if (!incoming.ok()) return incoming.status();
+  return LaneConvForward(w, *incoming, features);
+}
+
+absl::Status LaneConvForward(const LaneConvWeights& w, const IncomingEdges& graph,
                              RowMatrix& features) {
   const int c = w.channels();
   if (features.cols() != c || features.rows() != graph.num_nodes) {
@@ -63,26 +102,32 @@ absl::Status LaneConvForward(const LaneConvWeights& w, const GraphRelations& gra
         "LaneConv: features are %d x %d, expected %d x %d", features.rows(), features.cols(),
         graph.num_nodes, c));
   }
-  if (static_cast<int>(graph.relations.size()) != w.relations()) {
+  if (graph.num_relations != w.relations()) {
     return absl::InvalidArgumentError(absl::StrFormat(
-        "LaneConv: graph has %d relations, weights %d", graph.relations.size(), w.relations()));
+        "LaneConv: graph has %d relations, weights %d", graph.num_relations, w.relations()));
   }
-  for (const mapdb::NodeEdges& e : graph.relations) {
-    for (size_t i = 0; i < e.size(); ++i) {
-      if (e.u[i] < 0 || e.u[i] >= graph.num_nodes || e.v[i] < 0 || e.v[i] >= graph.num_nodes) {
-        return absl::InvalidArgumentError(absl::StrFormat(
-            "LaneConv: edge %d -> %d outside %d nodes", e.v[i], e.u[i], graph.num_nodes));
+  RowMatrix out(features.rows(), c);
+  const Eigen::Index width = static_cast<Eigen::Index>(graph.num_relations + 1) * c;
+  ForEachRowChunk(features.rows(), kRowChunk, [&](int64_t begin, int64_t end) {
+    const Eigen::Index rows = end - begin;
+    thread_local RowMatrix aggregate, y, z;
+    aggregate.setZero(rows, width);
+    aggregate.leftCols(c) = features.middleRows(begin, rows);
+    for (int64_t u = begin; u < end; ++u) {
+      float* row = aggregate.data() + (u - begin) * width;
+      for (int32_t e = graph.offsets[u]; e < graph.offsets[u + 1]; ++e) {
+        Eigen::Map<Eigen::VectorXf>(row + static_cast<Eigen::Index>(graph.relation[e] + 1) * c, c) +=
+            features.row(graph.source[e]).transpose();
       }
     }
-  }
-  RowMatrix aggregates;
-  AggregateRelations(features, graph, aggregates);
-  RowMatrix y = aggregates * w.stacked;
-  LayerNormRows(y, w.norm1);
-  y = y.cwiseMax(0.f);
-  RowMatrix z = y * w.out;
-  LayerNormRows(z, w.norm2);
-  features = (z + features).cwiseMax(0.f);
+    y.noalias() = aggregate * w.stacked;
+    LayerNormRows(y, w.norm1);
+    y = y.cwiseMax(0.f);
+    z.noalias() = y * w.out;
+    LayerNormRows(z, w.norm2);
+    out.middleRows(begin, rows) = (z + features.middleRows(begin, rows)).cwiseMax(0.f);
+  });
+  features = std::move(out);
   return absl::OkStatus();
 }
 

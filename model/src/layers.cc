@@ -1,6 +1,9 @@
 #include "lanercnn/model/layers.h"
 
+#include <algorithm>
+
 #include "lanercnn/model/model_config.h"
+#include "parallel.h"
 
 namespace lanercnn::model {
 
@@ -19,8 +22,12 @@ void Linear::Collect(const std::string& name, std::vector<ParamRef>& out) {
 }
 
 RowMatrix Linear::Apply(const RowMatrix& x) const {
-  RowMatrix y = x * weight;
-  if (bias.size() > 0) y.rowwise() += bias.transpose();
+  RowMatrix y(x.rows(), out());
+  ForEachRowChunk(x.rows(), 4 * kRowChunk, [&](int64_t begin, int64_t end) {
+    auto rows = y.middleRows(begin, end - begin);
+    rows.noalias() = x.middleRows(begin, end - begin) * weight;
+    if (bias.size() > 0) rows.rowwise() += bias.transpose();
+  });
   return y;
 }
 
@@ -48,10 +55,18 @@ void Mlp2::Collect(const std::string& name, std::vector<ParamRef>& out) {
 }
 
 RowMatrix Mlp2::Apply(const RowMatrix& x) const {
-  RowMatrix h = fc1.Apply(x);
-  LayerNormRows(h, norm);
-  ReluInPlace(h);
-  return fc2.Apply(h);
+  RowMatrix y(x.rows(), fc2.out());
+  ForEachRowChunk(x.rows(), 4 * kRowChunk, [&](int64_t begin, int64_t end) {
+    thread_local RowMatrix h;
+    h.noalias() = x.middleRows(begin, end - begin) * fc1.weight;
+    h.rowwise() += fc1.bias.transpose();
+    LayerNormRows(h, norm);
+    ReluInPlace(h);
+    auto rows = y.middleRows(begin, end - begin);
+    rows.noalias() = h * fc2.weight;
+    rows.rowwise() += fc2.bias.transpose();
+  });
+  return y;
 }
 
 LanePoolWeights LanePoolWeights::Allocate(int channels) {
@@ -69,19 +84,37 @@ RowMatrix LanePoolForward(const LanePoolWeights& w, const RowMatrix& sources,
   const Eigen::Index c = w.a.fc1.out();
   const Eigen::Index feature_rows = w.a.fc1.in() - kPoseDim;
   // [f_k, pose] W1 = f_k W1[:C] + pose W1[C:]: the feature part once per source.
-  const RowMatrix projected = sources * w.a.fc1.weight.topRows(feature_rows);
-  const auto n = static_cast<Eigen::Index>(pairs.size());
-  RowMatrix h(n, c);
-  if (n > 0) {
-    h.noalias() = pairs.pose * w.a.fc1.weight.bottomRows(kPoseDim);
-    for (Eigen::Index p = 0; p < n; ++p) h.row(p) += projected.row(pairs.source[p]);
+  RowMatrix projected(sources.rows(), c);
+  ForEachRowChunk(sources.rows(), 4 * kRowChunk, [&](int64_t begin, int64_t end) {
+    projected.middleRows(begin, end - begin).noalias() =
+        sources.middleRows(begin, end - begin) * w.a.fc1.weight.topRows(feature_rows);
+  });
+  RowMatrix pooled = RowMatrix::Zero(pairs.num_targets, c);
+  // Messages of pairs [pb, pe), summed into their targets (in pair order).
+  auto run = [&](size_t pb, size_t pe) {
+    if (pe <= pb) return;
+    const auto n = static_cast<Eigen::Index>(pe - pb);
+    thread_local RowMatrix h, messages;
+    h.noalias() = pairs.pose.middleRows(static_cast<Eigen::Index>(pb), n) *
+                  w.a.fc1.weight.bottomRows(kPoseDim);
+    for (Eigen::Index p = 0; p < n; ++p) h.row(p) += projected.row(pairs.source[pb + p]);
     h.rowwise() += w.a.fc1.bias.transpose();
     LayerNormRows(h, w.a.norm);
     ReluInPlace(h);
+    messages.noalias() = h * w.a.fc2.weight;
+    messages.rowwise() += w.a.fc2.bias.transpose();
+    for (Eigen::Index p = 0; p < n; ++p) pooled.row(pairs.target[pb + p]) += messages.row(p);
+  };
+  if (std::is_sorted(pairs.target.begin(), pairs.target.end())) {
+    // Chunks of targets own disjoint pair ranges: no two threads write a row.
+    ForEachRowChunk(pairs.num_targets, kRowChunk, [&](int64_t tb, int64_t te) {
+      const auto lo = std::lower_bound(pairs.target.begin(), pairs.target.end(), tb);
+      const auto hi = std::lower_bound(lo, pairs.target.end(), te);
+      run(static_cast<size_t>(lo - pairs.target.begin()), static_cast<size_t>(hi - pairs.target.begin()));
+    });
+  } else {
+    run(0, pairs.size());
   }
-  const RowMatrix messages = n > 0 ? w.a.fc2.Apply(h) : RowMatrix(0, c);
-  RowMatrix pooled = RowMatrix::Zero(pairs.num_targets, c);
-  for (Eigen::Index p = 0; p < n; ++p) pooled.row(pairs.target[p]) += messages.row(p);
   return w.b.Apply(pooled);
 }
 
@@ -119,8 +152,12 @@ RowMatrix Conv1dForward(const Conv1dLayer& layer, const RowMatrix& x, int items,
       }
     }
   }
-  RowMatrix y = columns * layer.weight;
-  y.rowwise() += layer.bias.transpose();
+  RowMatrix y(columns.rows(), layer.weight.cols());
+  ForEachRowChunk(columns.rows(), kRowChunk, [&](int64_t begin, int64_t end) {
+    auto rows = y.middleRows(begin, end - begin);
+    rows.noalias() = columns.middleRows(begin, end - begin) * layer.weight;
+    rows.rowwise() += layer.bias.transpose();
+  });
   LayerNormRows(y, layer.norm);
   ReluInPlace(y);
   return y;

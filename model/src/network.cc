@@ -39,10 +39,10 @@ void ApplyShortcut(const ShortcutWeights& w, const SceneInput& in, RowMatrix& f)
 }
 
 absl::Status RunBlocks(const std::vector<NetworkBlock>& blocks, const SceneInput& in,
-                       bool shortcut, RowMatrix& f) {
+                       const IncomingEdges& graph, bool shortcut, RowMatrix& f) {
   for (const NetworkBlock& b : blocks) {
     for (const LaneConvWeights& conv : b.convs) {
-      if (absl::Status s = LaneConvForward(conv, in.roi_graph, f); !s.ok()) return s;
+      if (absl::Status s = LaneConvForward(conv, graph, f); !s.ok()) return s;
     }
     if (shortcut) ApplyShortcut(b.shortcut, in, f);
   }
@@ -230,6 +230,8 @@ absl::StatusOr<NetworkOutput> NetworkForward(const NetworkWeights& w, const Scen
   if (in.config.past_steps != c.past_steps || in.config.num_scales != c.num_scales) {
     return absl::InvalidArgumentError("scene input was encoded with a different model config");
   }
+  auto roi_graph = CompileIncoming(in.roi_graph);
+  if (!roi_graph.ok()) return roi_graph.status();
   NetworkOutput out;
   RowMatrix f = w.input_fc1.Apply(in.node_features);
   LayerNormRows(f, w.input_norm1);
@@ -238,15 +240,17 @@ absl::StatusOr<NetworkOutput> NetworkForward(const NetworkWeights& w, const Scen
   LayerNormRows(f, w.input_norm2);
   ReluInPlace(f);
 
-  if (absl::Status s = RunBlocks(w.encoder, in, c.use_shortcut, f); !s.ok()) return s;
+  if (absl::Status s = RunBlocks(w.encoder, in, *roi_graph, c.use_shortcut, f); !s.ok()) return s;
   if (c.use_interactor && in.num_nodes() > 0) {
+    auto global_graph = CompileIncoming(in.global_graph);
+    if (!global_graph.ok()) return global_graph.status();
     RowMatrix global = LanePoolForward(w.gather, f, in.gather_pairs);
     for (const LaneConvWeights& conv : w.interactor) {
-      if (absl::Status s = LaneConvForward(conv, in.global_graph, global); !s.ok()) return s;
+      if (absl::Status s = LaneConvForward(conv, *global_graph, global); !s.ok()) return s;
     }
     f += LanePoolForward(w.scatter, global, in.scatter_pairs);
   }
-  if (absl::Status s = RunBlocks(w.decoder, in, c.use_shortcut, f); !s.ok()) return s;
+  if (absl::Status s = RunBlocks(w.decoder, in, *roi_graph, c.use_shortcut, f); !s.ok()) return s;
 
   const RowMatrix logits = w.cls_head.Apply(f);
   out.goal_logits = Eigen::Map<const Eigen::VectorXf>(logits.data(), logits.rows());
@@ -260,6 +264,62 @@ RowMatrix RefineForward(const NetworkWeights& w, const RowMatrix& node_features,
   const RowMatrix g =
       ShortcutForward(w.refine_shortcut, node_features, pairs, {}, items, w.config.future_steps);
   return w.refine_head.Apply(g);
+}
+
+namespace {
+
+int64_t LinearFlops(int64_t rows, int64_t in, int64_t out) { return 2 * rows * in * out + rows * out; }
+int64_t NormReluFlops(int64_t rows, int64_t c) { return 6 * rows * c; }
+int64_t Mlp2Flops(int64_t rows, int64_t in, int64_t hidden, int64_t out) {
+  return LinearFlops(rows, in, hidden) + NormReluFlops(rows, hidden) + LinearFlops(rows, hidden, out);
+}
+int64_t LaneConvFlops(const ModelConfig& c, const GraphRelations& g) {
+  const int64_t n = g.num_nodes, ch = c.channels;
+  int64_t edges = 0;
+  for (const auto& r : g.relations) edges += static_cast<int64_t>(r.size());
+  return edges * ch + 2 * n * (c.num_relations() + 1) * ch * ch + NormReluFlops(n, ch) +
+         2 * n * ch * ch + NormReluFlops(n, ch) + n * ch;
+}
+int64_t LanePoolFlops(const ModelConfig& c, int64_t sources, const PoolPairs& pairs) {
+  const int64_t ch = c.channels, p = static_cast<int64_t>(pairs.size());
+  return 2 * sources * ch * ch + 2 * p * kPoseDim * ch + 2 * p * ch + NormReluFlops(p, ch) +
+         LinearFlops(p, ch, ch) + p * ch + Mlp2Flops(pairs.num_targets, ch, ch, ch);
+}
+int64_t ShortcutFlops(const ModelConfig& c, int64_t sources, const PoolPairs& pairs, int items,
+                      int length) {
+  int64_t f = LanePoolFlops(c, sources, pairs);
+  const std::vector<int> lengths = CnnLengths(length);
+  for (size_t l = 1; l < lengths.size(); ++l) {
+    const int64_t rows = static_cast<int64_t>(items) * lengths[l];
+    f += LinearFlops(rows, c.cnn_kernel * c.channels, c.channels) + NormReluFlops(rows, c.channels);
+  }
+  return f;
+}
+
+}  // namespace
+
+int64_t NetworkFlops(const ModelConfig& c, const SceneInput& in) {
+  const int64_t n = in.num_nodes(), ch = c.channels;
+  int64_t f = Mlp2Flops(n, c.node_feature_dim(), ch, ch) + NormReluFlops(n, ch);
+  const int64_t blocks = c.encoder_blocks + c.decoder_blocks;
+  f += blocks * c.convs_per_block * LaneConvFlops(c, in.roi_graph);
+  if (c.use_shortcut) {
+    f += blocks * (ShortcutFlops(c, n, in.shortcut_pairs, static_cast<int>(in.actors.size()),
+                                 c.past_vectors()) +
+                   n * ch);
+  }
+  if (c.use_interactor && n > 0) {
+    f += LanePoolFlops(c, n, in.gather_pairs) +
+         c.interactor_convs * LaneConvFlops(c, in.global_graph) +
+         LanePoolFlops(c, static_cast<int64_t>(in.global_nodes.size()), in.scatter_pairs) + n * ch;
+  }
+  f += Mlp2Flops(n, ch, ch, 1) + Mlp2Flops(n, ch, ch, 4);
+  return f;
+}
+
+int64_t RefineFlops(const ModelConfig& c, int64_t num_nodes, const PoolPairs& pairs, int items) {
+  return ShortcutFlops(c, num_nodes, pairs, items, c.future_steps) +
+         Mlp2Flops(items, c.channels, c.channels, 2 * c.future_steps);
 }
 
 }  // namespace lanercnn::model

@@ -24,6 +24,7 @@
 #include <Eigen/Core>
 
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
 #include "lanercnn/mapdb/region_graph.h"
 
 namespace lanercnn::model {
@@ -61,9 +62,28 @@ void LayerNormRows(RowMatrix& x, const LayerNormWeights& w);
 // The concatenated aggregates [F, A_1 F, ..., A_R F] (N x (R+1)C).
 void AggregateRelations(const RowMatrix& features, const GraphRelations& graph, RowMatrix& out);
 
+// The edges grouped by receiving node (CSR): node u's incoming edges are
+// entries offsets[u] .. offsets[u+1] - 1, each a (relation, source) pair, in
+// relation order then edge order (so sums are formed in a fixed order).
+struct IncomingEdges {
+  int32_t num_nodes = 0;
+  int32_t num_relations = 0;
+  std::vector<int32_t> offsets;
+  std::vector<int32_t> relation;
+  std::vector<int32_t> source;
+};
+// InvalidArgument when an edge index is out of range.
+absl::StatusOr<IncomingEdges> CompileIncoming(const GraphRelations& graph);
+
 // One LaneConv block. InvalidArgument when shapes or relation counts disagree
-// or an edge index is out of range.
+// or an edge index is out of range. The work is cut into chunks of rows; for
+// each chunk the aggregate [F, A_1 F, ...] rows are gathered into a
+// cache-sized buffer and pushed through both GEMMs, the LayerNorms and the
+// residual at once, chunks in parallel over the cores.
 absl::Status LaneConvForward(const LaneConvWeights& w, const GraphRelations& graph,
+                             RowMatrix& features);
+// The same with the graph compiled once for several layers.
+absl::Status LaneConvForward(const LaneConvWeights& w, const IncomingEdges& graph,
                              RowMatrix& features);
 
 }  // namespace lanercnn::model

@@ -96,6 +96,16 @@ absl::StatusOr<NetworkOutput> NetworkForward(const NetworkWeights& w, const Scen
 RowMatrix RefineForward(const NetworkWeights& w, const RowMatrix& node_features,
                         const PoolPairs& pairs, int items);
 
+// Floating-point operations of NetworkForward on `input` (a multiply-add is
+// 2; the matrix products, the relation and pooling sums; LayerNorm, ReLU and
+// the heads' last layers are included at one operation per element touched).
+// The benchmark divides it by the measured time.
+int64_t NetworkFlops(const ModelConfig& config, const SceneInput& input);
+// The same for RefineForward on `pairs` over `items` proposals, pooling from
+// `num_nodes` stacked nodes.
+int64_t RefineFlops(const ModelConfig& config, int64_t num_nodes, const PoolPairs& pairs,
+                    int items);
+
 }  // namespace lanercnn::model
 
 #endif  // LANERCNN_MODEL_NETWORK_H_
