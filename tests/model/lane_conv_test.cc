@@ -61,8 +61,9 @@ Dense Reference(const LaneConvWeights& w, const GraphRelations& g, const RowMatr
 }
 
 TEST(LaneConvTest, MatchesDenseReference) {
-  for (uint32_t seed : {1u, 2u, 3u}) {
-    const int nodes = 9, channels = 8, relations = 14;
+  // 600 nodes span several of the kernel's 256-row chunks (run in parallel).
+  for (uint32_t seed : {1u, 2u, 3u, 4u}) {
+    const int nodes = seed == 4 ? 600 : 9, channels = 8, relations = 14;
     const GraphRelations g = RandomGraph(nodes, relations, seed);
     const LaneConvWeights w = LaneConvWeights::Random(channels, relations, seed + 10);
     std::mt19937 rng(seed + 20);

@@ -1,0 +1,56 @@
+#include "lanercnn/eval/lanercnn_predictor.h"
+
+#include "gtest/gtest.h"
+#include "model/model_test_scene.h"
+
+namespace lanercnn::eval {
+namespace {
+
+TEST(LaneRcnnPredictorTest, ReadsOnlyThePastAndForecastsEveryTarget) {
+  auto store = lanercnn::testing::StoreWithMovedMap({}, "lanercnn_predictor");
+  scenes::Window window = lanercnn::testing::MovedScene({});
+  // A plausible future for every actor: the predictor must not look at it.
+  for (scenes::WindowTrack& t : window.tracks) {
+    for (int i = 20; i < 50; ++i) t.steps[i] = {true, 1e3 + i, -1e3, 0.0, std::nullopt, std::nullopt};
+  }
+  auto predictor = MakeRandomLaneRcnnPredictor(3);
+  PredictionContext context;
+  context.store = store.get();
+  auto full = predictor->Predict(window, context);
+  ASSERT_TRUE(full.ok()) << full.status();
+  auto past = predictor->Predict(PastOnly(window), context);
+  ASSERT_TRUE(past.ok()) << past.status();
+  ASSERT_EQ(full->size(), window.target_indices.size());
+  for (size_t i = 0; i < full->size(); ++i) {
+    EXPECT_TRUE(ValidatePrediction((*full)[i], 30).ok());
+    EXPECT_EQ((*full)[i].modes, (*past)[i].modes) << "target " << i;
+  }
+  EXPECT_EQ(predictor->stats().windows, 2);
+  EXPECT_EQ(predictor->stats().targets, 10);
+  EXPECT_EQ(predictor->stats().fallback_targets, 2) << "\"far\" is off the map";
+  EXPECT_EQ((*full)[3].modes.size(), 1u);
+  EXPECT_EQ((*full)[0].modes.size(), 6u);
+
+  context.num_modes = 2;
+  auto two = predictor->Predict(window, context);
+  ASSERT_TRUE(two.ok());
+  EXPECT_EQ((*two)[0].modes.size(), 2u);
+}
+
+TEST(LaneRcnnPredictorTest, ExplainsWhatItNeeds) {
+  auto predictor = MakeRandomLaneRcnnPredictor(3);
+  const scenes::Window window = lanercnn::testing::MovedScene({});
+  EXPECT_EQ(predictor->Predict(window, {}).status().code(), absl::StatusCode::kFailedPrecondition);
+  auto store = lanercnn::testing::StoreWithMovedMap({}, "lanercnn_predictor_short");
+  scenes::Window short_past = window;
+  short_past.past_steps = 10;
+  PredictionContext context;
+  context.store = store.get();
+  auto r = predictor->Predict(short_past, context);
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(r.status().message().find("needs >= 20 past"), std::string::npos) << r.status();
+  EXPECT_FALSE(MakeLaneRcnnPredictor("/nonexistent/weights.safetensors").ok());
+}
+
+}  // namespace
+}  // namespace lanercnn::eval

@@ -1,0 +1,153 @@
+#include "lanercnn/model/decode.h"
+
+#include <cmath>
+
+#include "gtest/gtest.h"
+#include "model/model_test_scene.h"
+
+namespace lanercnn::model {
+namespace {
+
+struct Fixture {
+  std::unique_ptr<mapdb::MapStore> store;
+  std::unique_ptr<mapdb::RegionGraph> region;
+  scenes::Window window;
+  SceneInput input;
+  NetworkOutput output;
+};
+
+// "east" alone, with hand-set heads: every node logit -10 except chosen ones,
+// zero residuals (goal = node centre, goal heading = node heading).
+Fixture Make(const char* name, const ModelConfig& config = {}) {
+  Fixture f;
+  f.store = lanercnn::testing::StoreWithMovedMap({}, name);
+  f.window = lanercnn::testing::MovedScene({});
+  const std::vector<int32_t> tracks = {0, 3};
+  auto region = f.store->LoadRegion("m", SceneRegion(f.window, tracks, config));
+  EXPECT_TRUE(region.ok());
+  f.region = std::make_unique<mapdb::RegionGraph>(std::move(*region));
+  auto input = EncodeScene(*f.region, f.window, tracks, config);
+  EXPECT_TRUE(input.ok());
+  f.input = std::move(*input);
+  const int n = f.input.num_nodes();
+  f.output.node_features = RowMatrix::Zero(n, config.channels);
+  f.output.goal_logits = Eigen::VectorXf::Constant(n, -10.f);
+  f.output.goal_residuals = RowMatrix::Zero(n, 4);
+  f.output.goal_residuals.col(3).setOnes();  // cos = 1: the node's heading.
+  return f;
+}
+
+// The local node of actor 0 whose centre (actor frame) is nearest to (x, y).
+int32_t NodeNear(const Fixture& f, double x, double y) {
+  int32_t best = 0;
+  double best_d = INFINITY;
+  for (int32_t k = 0; k < f.input.actors[0].num_nodes; ++k) {
+    const PoolVector& g = f.input.node_geometry[k];
+    const double d = std::hypot(g.x - x, g.y - y);
+    if (d < best_d) best_d = d, best = k;
+  }
+  return best;
+}
+
+TEST(DecodeTest, GoalResidualsAreInTheNodeFrame) {
+  Fixture f = Make("decode_goal");
+  const int32_t k = NodeNear(f, 8.0, 3.3);  // On lane c, heading east like the actor.
+  f.output.goal_residuals.row(k) << 1.0f, 0.5f, std::sin(0.2f), std::cos(0.2f);
+  const Goal g = GoalOfNode(f.input, 0, k, f.output);
+  const PoolVector& node = f.input.node_geometry[k];
+  EXPECT_NEAR(g.position.x(), node.x + std::cos(node.heading) - 0.5 * std::sin(node.heading), 1e-6);
+  EXPECT_NEAR(g.position.y(), node.y + std::sin(node.heading) + 0.5 * std::cos(node.heading), 1e-6);
+  EXPECT_NEAR(g.heading, node.heading + 0.2, 1e-6);
+}
+
+TEST(DecodeTest, DropsTheLowerScoredOfTwoCloseGoalsAndFillsFromTheDropped) {
+  Fixture f = Make("decode_dedup");
+  const int32_t a = NodeNear(f, 10.0, -0.2), b = NodeNear(f, 11.0, -0.2), c = NodeNear(f, 14.0, 3.3);
+  f.output.goal_logits[a] = 3.f;
+  f.output.goal_logits[b] = 2.f;  // 1 m from a: dropped while others remain.
+  f.output.goal_logits[c] = 1.f;
+  const std::vector<Goal> two = SelectGoals(f.input, 0, f.output, 2, 2.0);
+  ASSERT_EQ(two.size(), 2u);
+  EXPECT_EQ(two[0].node, a);
+  EXPECT_EQ(two[1].node, c);
+  // Without de-duplication the top two are a and b.
+  const std::vector<Goal> plain = SelectGoals(f.input, 0, f.output, 2, 0.0);
+  EXPECT_EQ(plain[1].node, b);
+  // Asking for every node: all are returned, best first, none twice.
+  const std::vector<Goal> all = SelectGoals(f.input, 0, f.output, 10000, 2.0);
+  EXPECT_EQ(static_cast<int32_t>(all.size()), f.input.actors[0].num_nodes);
+  for (size_t i = 1; i < all.size(); ++i) EXPECT_GE(all[i - 1].logit, all[i].logit);
+}
+
+TEST(DecodeTest, UnrefinedModesFollowTheProposalsAndProbabilitiesSumToOne) {
+  ModelConfig config;
+  config.use_refinement = false;
+  Fixture f = Make("decode_unrefined", config);
+  const int32_t ahead = NodeNear(f, 13.0, -0.2), left = NodeNear(f, 12.0, 3.3);
+  f.output.goal_logits[ahead] = 2.f;
+  f.output.goal_logits[left] = 0.f;
+  const NetworkWeights w = NetworkWeights::Allocate(config);
+  const std::vector<int32_t> targets = {0, 3};
+  auto decoded = Decode(w, f.input, f.output, f.window, targets, 2);
+  ASSERT_TRUE(decoded.ok()) << decoded.status();
+  ASSERT_EQ(decoded->size(), 2u);
+  const ActorForecast& east = (*decoded)[0];
+  ASSERT_EQ(east.modes.size(), 2u);
+  const double p0 = 1 / (1 + std::exp(-2.0)), p1 = 0.5;
+  EXPECT_NEAR(east.modes[0].probability, p0 / (p0 + p1), 1e-6);
+  EXPECT_NEAR(east.modes[1].probability, p1 / (p0 + p1), 1e-6);
+  // The first mode ends at the goal node's centre (map frame; the actor's
+  // frame is its present pose (6, 0.2) heading east).
+  const PoolVector& g = f.input.node_geometry[ahead];
+  EXPECT_NEAR(east.modes[0].positions.back().x(), 6.0 + g.x, 1e-6);
+  EXPECT_NEAR(east.modes[0].positions.back().y(), 0.2 + g.y, 1e-6);
+  // Constant acceleration from 5 m/s: monotone progress, no reversal.
+  double last_x = 6.0;
+  for (const Vec2& p : east.modes[0].positions) {
+    EXPECT_GE(p.x(), last_x - 1e-9);
+    last_x = p.x();
+  }
+  // The off-map actor: constant velocity with its reason.
+  EXPECT_EQ((*decoded)[1].status.code(), absl::StatusCode::kNotFound);
+  ASSERT_EQ((*decoded)[1].modes.size(), 1u);
+  EXPECT_EQ((*decoded)[1].modes[0].probability, 1.0);
+}
+
+TEST(DecodeTest, ZeroResidualsReproduceTheProposal) {
+  Fixture f = Make("decode_refined");
+  f.output.goal_logits[NodeNear(f, 13.0, -0.2)] = 2.f;
+  NetworkWeights w = NetworkWeights::Random(ModelConfig{}, 5);
+  w.refine_head.fc2.weight.setZero();
+  w.refine_head.fc2.bias.setZero();
+  auto with = Decode(w, f.input, f.output, f.window, std::vector<int32_t>{0}, 1);
+  ModelConfig unrefined;
+  unrefined.use_refinement = false;
+  const NetworkWeights plain = NetworkWeights::Allocate(unrefined);
+  auto without = Decode(plain, f.input, f.output, f.window, std::vector<int32_t>{0}, 1);
+  ASSERT_TRUE(with.ok() && without.ok());
+  const auto& a = (*with)[0].modes[0].positions;
+  const auto& b = (*without)[0].modes[0].positions;
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t k = 0; k < a.size(); ++k) EXPECT_LT((a[k] - b[k]).norm(), 1e-3) << k;
+}
+
+TEST(DecodeTest, WaypointVectorsChainFromTheOrigin) {
+  auto p = ProposeTrajectory(Vec2(20, 0), 0.0, 5.0, ModelConfig{});
+  ASSERT_TRUE(p.ok()) << p.status();
+  const std::vector<PoolVector> v = WaypointVectors(p->rollout);
+  ASSERT_EQ(v.size(), 30u);
+  EXPECT_NEAR(v[0].x, 0.5 * p->rollout.positions[0].x(), 1e-9);
+  double total = 0;
+  for (const PoolVector& s : v) total += s.length;
+  EXPECT_NEAR(total, 20.0, 1e-6);
+  // A stationary proposal keeps the curve's heading on its zero-length steps.
+  auto still = ProposeTrajectory(Vec2(0, 0), 0.0, 0.0, ModelConfig{});
+  ASSERT_TRUE(still.ok());
+  for (const PoolVector& s : WaypointVectors(still->rollout)) {
+    EXPECT_EQ(s.length, 0.0);
+    EXPECT_EQ(s.heading, 0.0);
+  }
+}
+
+}  // namespace
+}  // namespace lanercnn::model
