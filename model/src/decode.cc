@@ -90,8 +90,18 @@ absl::StatusOr<Proposal> ProposeTrajectory(const Vec2& goal, double goal_heading
                                              config.future_steps);
   if (!rollout.ok()) return rollout.status();
   auto frame = FrenetFrame::FromCurve(bezier->curve);
-  if (!frame.ok()) return frame.status();
-  return Proposal{*std::move(bezier), *std::move(rollout), *std::move(frame)};
+  if (frame.ok()) return Proposal{*std::move(bezier), *std::move(rollout), *std::move(frame)};
+  // A hairpin too tight to sample (apex radius below a micrometre: a goal
+  // just beside the actor facing back) has no usable Frenet frame; the
+  // straight chord to the goal always has one.
+  BezierProposal chord{QuadraticBezier(Vec2(0, 0), 0.5 * goal, goal, Vec2(1, 0)),
+                       ProposalRule::kStraightChord};
+  auto chord_rollout = RolloutConstantAcceleration(chord.curve, speed_mps, config.horizon_s(),
+                                                   config.future_steps);
+  if (!chord_rollout.ok()) return chord_rollout.status();
+  auto chord_frame = FrenetFrame::FromCurve(chord.curve);
+  if (!chord_frame.ok()) return chord_frame.status();
+  return Proposal{std::move(chord), *std::move(chord_rollout), *std::move(chord_frame)};
 }
 
 std::vector<PoolVector> WaypointVectors(const Rollout& rollout) {

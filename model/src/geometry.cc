@@ -308,8 +308,13 @@ absl::StatusOr<BezierProposal> MakeBezierProposal(const Vec2& start, const Vec2&
     const double l = Cross(chord, t2) / denom;
     const double m = Cross(t0, chord) / denom;
     if (l > 0.0 && m > 0.0 && l <= kMaxLegToChord * dist && m <= kMaxLegToChord * dist) {
-      return BezierProposal{QuadraticBezier(start, start + l * t0, goal, t0),
-                            ProposalRule::kTangentIntersection};
+      QuadraticBezier curve(start, start + l * t0, goal, t0);
+      // The tightest bend sits where |B'| is smallest (B'' is constant).
+      const Vec2 d0 = 2.0 * (curve.p1() - curve.p0()), dd = curve.SecondDerivative();
+      const double u_min = std::clamp(-d0.dot(dd) / std::max(dd.squaredNorm(), 1e-300), 0.0, 1.0);
+      if (std::abs(curve.CurvatureAt(u_min)) <= 1.0 / kMinProposalRadius) {
+        return BezierProposal{std::move(curve), ProposalRule::kTangentIntersection};
+      }
     }
   }
   const double ahead = chord.dot(t0);

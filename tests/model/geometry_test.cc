@@ -209,6 +209,32 @@ struct DegenerateCase {
   Vec2 p1;  // Expected middle control point.
 };
 
+TEST(ProposalTest, APointLikeHairpinFallsBackToTheStartTangent) {
+  // Seen on real data with untrained weights: the goal sits 3 mm short of the
+  // tangent intersection, facing back, so the curve would turn 161 degrees
+  // within millimetres.
+  const Vec2 goal(35.668617380506845, 0.00095896169554091082);
+  auto p = MakeBezierProposalFromHeadings(Vec2(0, 0), 0.0, goal, 2.8164248800742646);
+  ASSERT_TRUE(p.ok());
+  EXPECT_EQ(p->rule, ProposalRule::kStartTangent);
+  EXPECT_TRUE(FrenetFrame::FromCurve(p->curve).ok());
+  // A tight turn (apex radius 0.25 m) keeps the intersection rule.
+  auto u_turn = MakeBezierProposalFromHeadings(Vec2(10, 10), -2.5, Vec2(-5, -2), -1.9);
+  ASSERT_TRUE(u_turn.ok());
+  EXPECT_EQ(u_turn->rule, ProposalRule::kTangentIntersection);
+}
+
+TEST(FrenetTest, FrameFollowsATightHairpin) {
+  // A hairpin whose apex is sharper than the 0.25 m sampling: the pieces are
+  // split until each turns by at most about 20 degrees.
+  const QuadraticBezier curve(Vec2(0, 0), Vec2(4, 0.5), Vec2(0, 1));
+  auto frame = FrenetFrame::FromCurve(curve);
+  ASSERT_TRUE(frame.ok()) << frame.status();
+  EXPECT_NEAR(frame->length(), curve.length(), 1e-9);
+  const Vec2 q = frame->FromFrenet(0.5 * curve.length(), 0.0);
+  EXPECT_LT((q - curve.PointAtArcLength(0.5 * curve.length())).norm(), 1e-3);
+}
+
 TEST(ProposalTest, DegenerateCasesFallBackSanely) {
   const Vec2 east(1, 0);
   const std::vector<DegenerateCase> cases = {

@@ -185,6 +185,12 @@ inline constexpr double kStationaryDistance = 1e-3;
 // pass while the parabola stays compact, which admits U-turns but rejects the
 // near-antiparallel headings whose intersection runs off towards infinity.
 inline constexpr double kMaxLegToChord = 2.0;
+// ... and only when its tightest bend has at least this radius (m). A leg of
+// millimetres (a goal just short of the tangent intersection, facing back)
+// otherwise packs a hairpin into a point that no Frenet frame can follow.
+// 0.1 m is far below any road user's turning radius, so the limit removes
+// only such numerically degenerate curves.
+inline constexpr double kMinProposalRadius = 0.1;
 
 // Supp. A's proposal from the actor's pose (position, tangent = heading
 // direction) to the goal pose. Tangent vectors need not be unit; a zero one
@@ -196,7 +202,7 @@ inline constexpr double kMaxLegToChord = 2.0;
 //     with l > 0 and m > 0 (the curve leaves forwards along t0 and arrives
 //     forwards along t2) and both legs satisfy kMaxLegToChord. Then B'(0) is a
 //     positive multiple of t0 and B'(1) of t2: the boundary conditions hold
-//     exactly.
+//     exactly. Its tightest bend must have a radius >= kMinProposalRadius.
 //  3. kStartTangent: otherwise — parallel tangents (straight ahead, lane
 //     change), intersection behind the start (l <= 0) or beyond the goal
 //     (m <= 0), legs too long — provided the goal is ahead, (goal - start) . t0
