@@ -4,10 +4,10 @@
 //                        DR_USA_Intersection_MA (region preloaded), with the
 //                        per-stage times, the stacked node count, the FLOPs of
 //                        the network and the GFLOP/s it achieved
-//   BM_EigenGemm/<rows>  a plain Eigen GEMM of LaneConv's fused shape
-//                        (rows x 15C times 15C x C), the practical ceiling
-//                        for the GFLOP/s above; rows = the 64-actor scene's
-//                        node count is printed by BM_Engine/64
+//   BM_EigenGemm/rows:R/threads:T  a plain Eigen GEMM of LaneConv's fused
+//                        shape (R x 15C times 15C x C) on T threads: the
+//                        practical ceiling for the GFLOP/s above (the 64-actor
+//                        scene has ~8 000 nodes)
 // Weights: models/lanercnn_interaction.safetensors when present, else seeded
 // random ones (the timings do not depend on the values, apart from decode).
 // Run: build/bench/engine_bench [--benchmark_filter=...] [--benchmark_repetitions=3]
@@ -178,19 +178,30 @@ BENCHMARK(BM_Engine)->Arg(1)->Arg(8)->Arg(32)->Arg(64)->Unit(benchmark::kMillise
 void BM_EigenGemm(benchmark::State& state) {
   const ModelConfig c;
   const Eigen::Index rows = state.range(0);
+  const int threads = static_cast<int>(state.range(1));
   const Eigen::Index depth = static_cast<Eigen::Index>(c.num_relations() + 1) * c.channels;
   RowMatrix a = RowMatrix::Random(rows, depth);
   RowMatrix b = RowMatrix::Random(depth, c.channels);
   RowMatrix y(rows, c.channels);
   for (auto _ : state) {
-    y.noalias() = a * b;
+    // Eigen's own threading is off in this build: split the rows by hand,
+    // one contiguous block per thread (the best case for a row split).
+#pragma omp parallel for num_threads(threads) schedule(static)
+    for (int t = 0; t < threads; ++t) {
+      const Eigen::Index begin = rows * t / threads, end = rows * (t + 1) / threads;
+      y.middleRows(begin, end - begin).noalias() = a.middleRows(begin, end - begin) * b;
+    }
     benchmark::DoNotOptimize(y.data());
   }
   const double flops = 2.0 * static_cast<double>(rows) * depth * c.channels;
   state.counters["GFLOPs"] =
       benchmark::Counter(flops / 1e9, benchmark::Counter::kIsIterationInvariantRate);
 }
-BENCHMARK(BM_EigenGemm)->Arg(1000)->Arg(10000)->Arg(40000)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_EigenGemm)
+    ->ArgsProduct({{1000, 8000, 40000}, {1, 2}})
+    ->ArgNames({"rows", "threads"})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 }  // namespace lanercnn::model
