@@ -458,37 +458,53 @@ absl::StatusOr<FrenetFrame> FrenetFrame::FromCurve(const QuadraticBezier& curve,
   constexpr int kMaxPieces = 4096;
   const int pieces =
       static_cast<int>(std::clamp(std::ceil(total / max_spacing), 1.0, double{kMaxPieces}));
-  std::vector<double> uniform;
-  curve.SampleByArcLength(pieces, &uniform);
+  // Stations uniform in arc length; each is inverted to its curve parameter
+  // once and the point and tangent come from the parameter (cheap).
+  struct Sample {
+    double s, u;
+    Vec2 tangent;
+  };
+  auto sample = [&curve, total](double st) {
+    const double u = curve.ParameterAtArcLength(std::clamp(st, 0.0, total));
+    return Sample{st, u, curve.TangentAt(u)};
+  };
   // Pieces are split further until the tangent turns by at most kMaxTurn
   // across each: at a hairpin's apex (curvature radius below the spacing) a
   // chord could otherwise point more than 90 degrees away from the curve's
   // tangent and the blended normals would fold over.
-  constexpr double kMaxTurn = 0.35;  // Radians, about 20 degrees.
+  constexpr double kMaxTurn = 0.35;   // Radians, about 20 degrees.
   constexpr double kMinPiece = 1e-6;  // Metres.
-  std::vector<double> stations = {uniform.front()};
-  std::function<void(double, double, int)> refine = [&](double a, double b, int depth) {
-    const double turn = std::abs(HeadingDifference(HeadingOf(curve.TangentAtArcLength(a)),
-                                                   HeadingOf(curve.TangentAtArcLength(b))));
-    if (turn > kMaxTurn && b - a > kMinPiece && depth < 24 &&
-        stations.size() < static_cast<size_t>(4 * kMaxPieces)) {
-      const double mid = 0.5 * (a + b);
+  std::vector<Sample> samples = {sample(0.0)};
+  std::function<void(const Sample&, const Sample&, int)> refine = [&](const Sample& a,
+                                                                      const Sample& b, int depth) {
+    const double turn = std::abs(HeadingDifference(HeadingOf(a.tangent), HeadingOf(b.tangent)));
+    if (turn > kMaxTurn && b.s - a.s > kMinPiece && depth < 24 &&
+        samples.size() < static_cast<size_t>(4 * kMaxPieces)) {
+      const Sample mid = sample(0.5 * (a.s + b.s));
       refine(a, mid, depth + 1);
       refine(mid, b, depth + 1);
       return;
     }
-    stations.push_back(b);
+    samples.push_back(b);
   };
-  for (size_t k = 1; k < uniform.size(); ++k) refine(uniform[k - 1], uniform[k], 0);
+  for (int k = 1; k <= pieces; ++k) {
+    const Sample previous = samples.back();
+    refine(previous, k == pieces ? sample(total) : sample(total * k / pieces), 0);
+  }
+  std::vector<double> stations;
   std::vector<Vec2> points;
-  points.reserve(stations.size());
-  for (double st : stations) points.push_back(curve.PointAtArcLength(st));
   // The curve's own normals rather than chord bisectors: the frame is then the
   // curve's Frenet frame at every vertex, and the extensions leave along the
   // exact end tangents instead of the last chord's direction.
   std::vector<Vec2> normals;
-  normals.reserve(stations.size());
-  for (double st : stations) normals.push_back(LeftNormal(curve.TangentAtArcLength(st)));
+  stations.reserve(samples.size());
+  points.reserve(samples.size());
+  normals.reserve(samples.size());
+  for (const Sample& q : samples) {
+    stations.push_back(q.s);
+    points.push_back(curve.Evaluate(q.u));
+    normals.push_back(LeftNormal(q.tangent));
+  }
   return Build(std::move(points), std::move(stations), std::move(normals));
 }
 
