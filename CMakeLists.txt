@@ -39,6 +39,10 @@ find_package(spdlog CONFIG REQUIRED)
 find_package(PROJ CONFIG REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(OpenSSL REQUIRED)
+if(LANERCNN_BUILD_TRAINER)
+  # libtorch 1.13 (Debian libtorch-dev); scripts/install-deps.sh --trainer installs it.
+  find_package(Torch CONFIG REQUIRED)
+endif()
 
 # ---- Modules (dependencies point down DESIGN.md's table) ------------------------
 add_subdirectory(proto)
@@ -46,6 +50,9 @@ add_subdirectory(mapdb)
 add_subdirectory(scenes)
 add_subdirectory(model)
 add_subdirectory(eval)
+if(LANERCNN_BUILD_TRAINER)
+  add_subdirectory(train)
+endif()
 
 if(LANERCNN_BUILD_TESTS)
   enable_testing()

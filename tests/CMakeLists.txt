@@ -23,7 +23,7 @@ function(lanercnn_add_tests module)
 endfunction()
 
 lanercnn_add_tests(mapdb DEPS lanercnn_mapdb nlohmann_json::nlohmann_json)
-foreach(_module scenes model eval)
+foreach(_module scenes model eval train)
   if(TARGET lanercnn_${_module})
     lanercnn_add_tests(${_module} DEPS lanercnn_${_module} nlohmann_json::nlohmann_json)
   endif()

@@ -1,0 +1,68 @@
+// TrainConfig: everything a training run needs, read from one JSON file
+// (docs/training.md lists every key with its default). Strict: unknown keys
+// and wrong types are InvalidArgument naming the key; missing keys keep the
+// defaults below. Relative paths are resolved against the current directory.
+#ifndef LANERCNN_TRAIN_TRAIN_CONFIG_H_
+#define LANERCNN_TRAIN_TRAIN_CONFIG_H_
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "lanercnn/model/model_config.h"
+#include "lanercnn/scenes/windows.h"
+#include "lanercnn/train/objective.h"
+#include "lanercnn/train/sample.h"
+
+namespace lanercnn::train {
+
+struct TrainConfig {
+  // Data.
+  std::string data_dir;                 // Empty: $LANERCNN_DATA, else ../shared/data.
+  std::vector<std::string> sources = {"interaction"};
+  std::string splits_dir;               // Empty: scenes::DefaultSplitsDir().
+  std::string map_store = "out/train/maps.db";  // Filled on demand from the map files.
+  std::string cache_dir = "out/train/cache";
+  int window_stride_steps = 10;         // Train windows' presents this far apart.
+  int64_t max_train_windows = 0;        // 0: all; else a seeded sample.
+  int64_t val_windows = 400;            // Periodic validation on a seeded sample (0: none).
+
+  // Which actors a train window supervises / encodes (sample.h).
+  int max_supervised_actors = 0;
+  double context_radius_m = 0.0;
+
+  // Optimisation.
+  uint64_t seed = 1;
+  int epochs = 30;
+  int batch_windows = 4;
+  double learning_rate = 1e-3;
+  std::vector<int> lr_decay_epochs = {20};  // The learning rate is x lr_decay_factor at each.
+  double lr_decay_factor = 0.1;
+  double grad_clip_norm = 0.0;          // 0: no clipping.
+  LossOptions loss;
+  int threads = 2;
+
+  // Output.
+  std::string out_dir = "out/train/run";  // checkpoint.safetensors, best.safetensors, log.
+  double checkpoint_minutes = 10.0;
+  int64_t val_every_steps = 1000;       // And at the end of every epoch.
+  int log_every_steps = 20;
+  std::string init_weights;             // Optional .safetensors to start from (fine-tuning).
+
+  model::ModelConfig model;             // The "model" object: ModelConfig::FromJson keys.
+
+  static absl::StatusOr<TrainConfig> FromJson(std::string_view json);
+  std::string ToJson() const;
+
+  scenes::WindowOptions TrainWindows() const;
+  scenes::WindowOptions ValWindows() const;
+  SampleOptions TrainSamples() const;
+  SampleOptions ValSamples() const;  // Every track is context, every target supervised.
+  double LearningRateAt(int epoch) const;
+};
+
+}  // namespace lanercnn::train
+
+#endif  // LANERCNN_TRAIN_TRAIN_CONFIG_H_

@@ -1,0 +1,90 @@
+#include "lanercnn/train/sample.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace lanercnn::train {
+namespace {
+
+uint64_t Fnv1a(std::string_view s, uint64_t h = 1469598103934665603ull) {
+  for (unsigned char c : s) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+double PresentDistance(const scenes::Window& w, int32_t a, int32_t b) {
+  const scenes::GridState& p = w.present(w.tracks[a]);
+  const scenes::GridState& q = w.present(w.tracks[b]);
+  return std::hypot(p.x - q.x, p.y - q.y);
+}
+
+}  // namespace
+
+ActorSelection SelectActors(const scenes::Window& window, const SampleOptions& options) {
+  ActorSelection out;
+  std::vector<int32_t> targets(window.target_indices.begin(), window.target_indices.end());
+  if (options.max_supervised_actors > 0 &&
+      static_cast<int>(targets.size()) > options.max_supervised_actors) {
+    const uint64_t h = Fnv1a(window.id, Fnv1a(std::to_string(options.seed)));
+    const int32_t pivot = targets[h % targets.size()];
+    std::stable_sort(targets.begin(), targets.end(), [&](int32_t a, int32_t b) {
+      return PresentDistance(window, a, pivot) < PresentDistance(window, b, pivot);
+    });
+    targets.resize(options.max_supervised_actors);
+  }
+  std::sort(targets.begin(), targets.end());
+  out.supervised = targets;
+  for (int32_t t = 0; t < static_cast<int32_t>(window.tracks.size()); ++t) {
+    bool keep = options.context_radius_m <= 0.0 ||
+                std::binary_search(targets.begin(), targets.end(), t);
+    for (size_t i = 0; !keep && i < targets.size(); ++i) {
+      keep = PresentDistance(window, t, targets[i]) <= options.context_radius_m;
+    }
+    if (keep) out.context.push_back(t);
+  }
+  return out;
+}
+
+mapdb::Box2 SampleRegion(const scenes::Window& window, const SampleOptions& options,
+                         const model::ModelConfig& config) {
+  const ActorSelection s = SelectActors(window, options);
+  return model::SceneRegion(window, s.context, config);
+}
+
+absl::StatusOr<TrainingSample> BuildSample(const mapdb::RegionGraph& region,
+                                           const scenes::Window& window,
+                                           const model::ModelConfig& config,
+                                           const SampleOptions& options) {
+  const ActorSelection selection = SelectActors(window, options);
+  auto input = model::EncodeScene(region, window, selection.context, config);
+  if (!input.ok()) return input.status();
+  TrainingSample sample;
+  sample.window = window;
+  sample.input = *std::move(input);
+  sample.stats.tracks = static_cast<int32_t>(window.tracks.size());
+  sample.stats.context = static_cast<int32_t>(selection.context.size());
+  sample.stats.encoded = static_cast<int32_t>(sample.input.actors.size());
+  sample.stats.candidates = static_cast<int32_t>(selection.supervised.size());
+  std::vector<int32_t> actor_of_track(window.tracks.size(), -1);
+  for (size_t a = 0; a < sample.input.actors.size(); ++a) {
+    actor_of_track[sample.input.actors[a].track_index] = static_cast<int32_t>(a);
+  }
+  for (int32_t t : selection.supervised) {
+    const int32_t a = actor_of_track[t];
+    if (a < 0) {
+      ++sample.stats.unlabelled;
+      continue;
+    }
+    auto label = MakeActorLabel(sample.input, window, a, options.labels);
+    if (!label.ok()) {
+      ++sample.stats.unlabelled;
+      continue;
+    }
+    sample.labels.push_back(*std::move(label));
+  }
+  return sample;
+}
+
+}  // namespace lanercnn::train

@@ -1,0 +1,333 @@
+#include "lanercnn/train/trainer.h"
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <numeric>
+#include <random>
+
+#include <torch/torch.h>
+
+#include "absl/strings/str_format.h"
+#include "lanercnn/train/adam.h"
+#include "lanercnn/train/checkpoint.h"
+#include "lanercnn/train/dataset.h"
+#include "lanercnn/train/objective.h"
+#include "lanercnn/train/torch_network.h"
+#include "lanercnn/train/validation.h"
+
+namespace lanercnn::train {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::atomic<bool> stop_requested{false};
+
+uint64_t Mix(uint64_t a, uint64_t b) {
+  uint64_t x = a ^ (b + 0x9e3779b97f4a7c15ull + (a << 6) + (a >> 2));
+  x ^= x >> 33;
+  x *= 0xff51afd7ed558ccdull;
+  x ^= x >> 33;
+  return x;
+}
+
+std::vector<size_t> EpochOrder(size_t n, uint64_t seed, int epoch) {
+  std::vector<size_t> order(n);
+  std::iota(order.begin(), order.end(), 0);
+  std::mt19937_64 rng(Mix(seed, 0x100000000ull + static_cast<uint64_t>(epoch)));
+  std::shuffle(order.begin(), order.end(), rng);
+  return order;
+}
+
+std::string Duration(double seconds) {
+  if (!std::isfinite(seconds) || seconds < 0) return "?";
+  const auto s = static_cast<int64_t>(seconds);
+  return absl::StrFormat("%dh%02dm", s / 3600, (s / 60) % 60);
+}
+
+// Running means of the loss terms between two progress lines.
+struct Meter {
+  double total = 0, cls = 0, reg = 0, refine = 0;
+  int64_t steps = 0, windows = 0, actors = 0, nodes = 0;
+  Clock::time_point since = Clock::now();
+  void Add(const LossTerms& t, int64_t batch_windows) {
+    total += t.total.item<double>();
+    cls += t.cls, reg += t.reg, refine += t.refine;
+    ++steps, windows += batch_windows, actors += t.positives, nodes += t.nodes;
+  }
+};
+
+}  // namespace
+
+void RequestStop() { stop_requested = true; }
+
+absl::StatusOr<DatasetSpec> TrainSetSpec(const TrainConfig& c) {
+  DatasetSpec spec;
+  for (const std::string& name : c.sources) {
+    auto s = scenes::ParseSource(name);
+    if (!s.ok()) return s.status();
+    spec.sources.push_back(*s);
+  }
+  if (!c.data_dir.empty()) {
+    spec.data_dir = c.data_dir;
+  } else if (const char* env = std::getenv("LANERCNN_DATA"); env != nullptr && *env) {
+    spec.data_dir = env;
+  } else {
+    spec.data_dir = std::filesystem::path(LANERCNN_SOURCE_DIR) / ".." / "shared" / "data";
+  }
+  spec.splits_dir = c.splits_dir;
+  spec.map_store = c.map_store;
+  spec.cache_dir = c.cache_dir;
+  spec.split = scenes::Split::kTrain;
+  spec.windows = c.TrainWindows();
+  spec.samples = c.TrainSamples();
+  spec.model = c.model;
+  spec.max_windows = c.max_train_windows;
+  spec.seed = c.seed;
+  spec.threads = c.threads;
+  return spec;
+}
+
+absl::StatusOr<DatasetSpec> ValSetSpec(const TrainConfig& c) {
+  auto spec = TrainSetSpec(c);
+  if (!spec.ok()) return spec.status();
+  spec->split = scenes::Split::kVal;
+  spec->windows = c.ValWindows();
+  spec->samples = c.ValSamples();
+  spec->require_labels = false;
+  spec->max_windows = c.val_windows;
+  return spec;
+}
+
+std::string ConfigureThreads(int threads) {
+  torch::set_num_threads(threads);
+  // Inter-op threads can be set once per process, before any parallel work.
+  static std::once_flag interop_once;
+  std::call_once(interop_once, [] {
+    try {
+      at::set_num_interop_threads(1);
+    } catch (const c10::Error&) {
+      // Parallel work already started (e.g. a test ran first): keep the default.
+    }
+  });
+  std::string blas = "unknown";
+  std::ifstream maps("/proc/self/maps");
+  for (std::string line; std::getline(maps, line);) {
+    const auto at = line.find('/');
+    if (at != std::string::npos && line.find("libblas.so") != std::string::npos) {
+      blas = line.substr(at);
+      break;
+    }
+  }
+  std::string out = absl::StrFormat("libtorch %d threads; BLAS: %s", torch::get_num_threads(), blas);
+  if (blas.find("openblas") == std::string::npos) {
+    out += " -- WARNING: not OpenBLAS; libtorch's fallback BLAS is ~20x slower "
+           "(apt-get install libopenblas0-openmp, scripts/install-deps.sh --trainer)";
+  }
+  return out;
+}
+
+absl::Status RunTraining(const TrainConfig& config, const RunOptions& options) {
+  stop_requested = false;
+  auto log = [&](const std::string& line) {
+    if (options.log) options.log(line);
+  };
+  log(ConfigureThreads(config.threads));
+  auto train_spec = TrainSetSpec(config);
+  if (!train_spec.ok()) return train_spec.status();
+  std::error_code ec;
+  std::filesystem::create_directories(config.out_dir, ec);
+  if (ec) return absl::InternalError(absl::StrFormat("%s: %s", config.out_dir, ec.message()));
+  {
+    std::ofstream(std::filesystem::path(config.out_dir) / "config.json") << config.ToJson() << "\n";
+  }
+  const auto prep_start = Clock::now();
+  auto train = SampleSet::Prepare(*train_spec, log);
+  if (!train.ok()) return train.status();
+  if (train->size() == 0) return absl::FailedPreconditionError("no training samples");
+  log(absl::StrFormat("train: %d samples from %d shards (%.0f MB cache, %d recordings prepared now)",
+                      train->size(), train->shards(), train->cache_bytes() / 1e6,
+                      train->recordings_prepared()));
+  std::optional<SampleSet> val;
+  if (config.val_windows != 0) {
+    auto val_spec = ValSetSpec(config);
+    if (!val_spec.ok()) return val_spec.status();
+    auto v = SampleSet::Prepare(*val_spec, log);
+    if (!v.ok()) return v.status();
+    log(absl::StrFormat("val: %d windows (lanercnn-eval --max-windows %d --seed %d picks the same)",
+                        v->size(), config.val_windows, config.seed));
+    val.emplace(*std::move(v));
+  }
+  log(absl::StrFormat("data ready in %.0f s",
+                      std::chrono::duration<double>(Clock::now() - prep_start).count()));
+
+  auto network = TorchNetwork::Create(config.model, config.seed);
+  if (!network.ok()) return network.status();
+  if (!config.init_weights.empty()) {
+    auto w = model::NetworkWeights::Load(config.init_weights);
+    if (!w.ok()) return w.status();
+    if (absl::Status s = network->LoadWeights(*w); !s.ok()) return s;
+    log("initial weights from " + config.init_weights);
+  }
+  std::vector<torch::Tensor> params;
+  for (const NamedTensor& p : network->parameters()) params.push_back(p.tensor);
+  Adam adam(params);
+  TrainerState state;
+  const std::filesystem::path out_dir(config.out_dir);
+  const std::string checkpoint = (out_dir / "checkpoint.safetensors").string();
+  if (options.resume && std::filesystem::exists(checkpoint)) {
+    if (absl::Status s = LoadCheckpoint(checkpoint, *network, adam, state); !s.ok()) return s;
+    log(absl::StrFormat("resumed from %s: step %d, epoch %d, position %d, best minFDE6 %.3f",
+                        checkpoint, state.step, state.epoch, state.position, state.best_val));
+  } else if (std::filesystem::exists(checkpoint) && !options.resume) {
+    log("note: " + checkpoint + " exists and will be overwritten (use --resume to continue it)");
+  }
+  log(absl::StrFormat("network: %d parameters; %d epochs of %d samples, batch %d windows",
+                      network->NumParameters(), config.epochs, train->size(),
+                      config.batch_windows));
+
+  const size_t n = train->size();
+  const auto batch = static_cast<size_t>(config.batch_windows);
+  const int64_t steps_per_epoch = static_cast<int64_t>((n + batch - 1) / batch);
+  const int64_t total_steps = steps_per_epoch * config.epochs;
+  auto last_checkpoint = Clock::now();
+  const auto session_start = Clock::now();
+  const double seconds_before = state.train_seconds;
+  const int64_t steps_before = state.step;
+  std::ofstream val_log(out_dir / "val.jsonl", std::ios::app);
+
+  auto save = [&]() -> absl::Status {
+    state.train_seconds =
+        seconds_before + std::chrono::duration<double>(Clock::now() - session_start).count();
+    last_checkpoint = Clock::now();
+    return SaveCheckpoint(checkpoint, *network, adam, state);
+  };
+  auto validate = [&]() -> absl::Status {
+    if (!val) return absl::OkStatus();
+    const model::NetworkWeights weights = network->ToWeights();
+    auto m = Validate(weights, *val);
+    if (!m.ok()) return m.status();
+    const bool best = m->min_fde6 < state.best_val;
+    log(absl::StrFormat("val @ step %d epoch %d: %s%s", state.step, state.epoch, m->Summary(),
+                        best ? "  (best)" : ""));
+    val_log << absl::StrFormat("{\"step\": %d, \"epoch\": %d, \"windows_seen\": %d, \"metrics\": %s}\n",
+                               state.step, state.epoch, state.windows_seen, m->ToJson())
+            << std::flush;
+    if (best) {
+      state.best_val = m->min_fde6;
+      state.best_step = state.step;
+      model::SafetensorsWriter writer;
+      model::NetworkWeights copy = weights;
+      if (absl::Status s = copy.AddTo(writer); !s.ok()) return s;
+      writer.SetMetadata("trainer_step", std::to_string(state.step));
+      writer.SetMetadata("val_metrics", m->ToJson());
+      if (absl::Status s = writer.Write((out_dir / "best.safetensors").string()); !s.ok()) return s;
+    }
+    return absl::OkStatus();
+  };
+
+  Meter meter;
+  Meter session_meter;
+  bool stopped = false;
+  int nonfinite_in_a_row = 0;
+  while (state.epoch < config.epochs && !stopped) {
+    const std::vector<size_t> order = EpochOrder(n, config.seed, state.epoch);
+    const double lr = config.LearningRateAt(state.epoch);
+    while (static_cast<size_t>(state.position) < n) {
+      if (stop_requested || (options.max_steps > 0 && state.step >= options.max_steps)) {
+        stopped = true;
+        break;
+      }
+      std::vector<TrainingSample> samples;
+      const size_t begin = static_cast<size_t>(state.position);
+      const size_t end = std::min(n, begin + batch);
+      for (size_t i = begin; i < end; ++i) {
+        auto s = train->Get(order[i]);
+        if (!s.ok()) return s.status();
+        samples.push_back(*std::move(s));
+      }
+      std::vector<const TrainingSample*> ptrs;
+      for (const TrainingSample& s : samples) ptrs.push_back(&s);
+      auto terms = ComputeLoss(*network, ptrs, config.loss, Mix(config.seed, state.step));
+      if (!terms.ok()) return terms.status();
+      // A non-finite loss skips the update (the batch is logged); many in a
+      // row mean the run has diverged.
+      const bool finite = std::isfinite(terms->total.item<double>());
+      if (!finite) {
+        log(absl::StrFormat("step %d: non-finite loss (cls %g reg %g refine %g), update skipped",
+                            state.step, terms->cls, terms->reg, terms->refine));
+        if (++nonfinite_in_a_row >= 20) {
+          return absl::InternalError("20 non-finite losses in a row: diverged; last checkpoint kept");
+        }
+      } else {
+        nonfinite_in_a_row = 0;
+        try {
+          adam.ZeroGrad();
+          terms->total.backward();
+          if (config.grad_clip_norm > 0) adam.ClipGradNorm(config.grad_clip_norm);
+          adam.Step(lr);
+        } catch (const c10::Error& e) {
+          return absl::InternalError(
+              absl::StrFormat("step %d: libtorch: %s", state.step, e.what_without_backtrace()));
+        }
+        meter.Add(*terms, static_cast<int64_t>(end - begin));
+        session_meter.Add(*terms, static_cast<int64_t>(end - begin));
+      }
+      ++state.step;
+      state.position = static_cast<int64_t>(end);
+      state.windows_seen += static_cast<int64_t>(end - begin);
+
+      if (state.step % config.log_every_steps == 0) {
+        const double dt = std::chrono::duration<double>(Clock::now() - meter.since).count();
+        const double session = std::chrono::duration<double>(Clock::now() - session_start).count();
+        const double steps_per_s = (state.step - steps_before) / std::max(session, 1e-9);
+        const double k = static_cast<double>(std::max<int64_t>(meter.steps, 1));
+        log(absl::StrFormat(
+            "step %d epoch %d [%d/%d] %.2f windows/s (%.0f actors/s, %.0f nodes/window) | loss "
+            "%.4f = cls %.4f + 0.5 reg %.4f + 0.2 refine %.4f | lr %.1e | ETA %s",
+            state.step, state.epoch, state.position, n, meter.windows / dt, meter.actors / dt,
+            static_cast<double>(meter.nodes) / std::max<int64_t>(meter.windows, 1),
+            meter.total / k, meter.cls / k, meter.reg / k, meter.refine / k, lr,
+            Duration((total_steps - state.step) / std::max(steps_per_s, 1e-9))));
+        meter = Meter();
+      }
+      if (config.val_every_steps > 0 && state.step % config.val_every_steps == 0) {
+        if (absl::Status s = validate(); !s.ok()) return s;
+      }
+      if (config.checkpoint_minutes > 0 &&
+          std::chrono::duration<double>(Clock::now() - last_checkpoint).count() >
+              60.0 * config.checkpoint_minutes) {
+        if (absl::Status s = save(); !s.ok()) return s;
+        log(absl::StrFormat("checkpoint: step %d -> %s", state.step, checkpoint));
+      }
+    }
+    if (stopped) break;
+    ++state.epoch;
+    state.position = 0;
+    log(absl::StrFormat("epoch %d done (step %d)", state.epoch, state.step));
+    if (absl::Status s = validate(); !s.ok()) return s;
+    if (absl::Status s = save(); !s.ok()) return s;
+  }
+  {
+    const double dt = std::chrono::duration<double>(Clock::now() - session_meter.since).count();
+    log(absl::StrFormat("this session: %d steps, %d windows, %d supervised actors in %.0f s: "
+                        "%.2f windows/s, %.1f supervised actors/s, %.0f nodes/window",
+                        session_meter.steps, session_meter.windows, session_meter.actors, dt,
+                        session_meter.windows / std::max(dt, 1e-9),
+                        session_meter.actors / std::max(dt, 1e-9),
+                        static_cast<double>(session_meter.nodes) /
+                            std::max<int64_t>(session_meter.windows, 1)));
+  }
+  if (absl::Status s = save(); !s.ok()) return s;
+  if (absl::Status s = network->Export((out_dir / "final.safetensors").string()); !s.ok()) return s;
+  log(absl::StrFormat("%s at step %d (epoch %d, position %d); checkpoint %s, final weights %s",
+                      stopped ? "stopped" : "finished", state.step, state.epoch, state.position,
+                      checkpoint, (out_dir / "final.safetensors").string()));
+  return absl::OkStatus();
+}
+
+}  // namespace lanercnn::train
