@@ -17,6 +17,13 @@ target_compile_definitions(lanercnn_options INTERFACE BOOST_ALLOW_DEPRECATED_HEA
 if(LANERCNN_ISA)
   target_compile_options(lanercnn_options INTERFACE -march=${LANERCNN_ISA})
 endif()
+if(LANERCNN_BUILD_FUZZERS)
+  # Coverage instrumentation for libFuzzer in every library it reaches, and
+  # the sanitizers that turn silent memory errors into findings.
+  target_compile_options(lanercnn_options INTERFACE -fsanitize=fuzzer-no-link,address,undefined
+                         -fno-omit-frame-pointer)
+  target_link_options(lanercnn_options INTERFACE -fsanitize=address,undefined)
+endif()
 if(LANERCNN_SANITIZE)
   target_compile_options(lanercnn_options INTERFACE
     -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)

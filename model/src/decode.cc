@@ -205,6 +205,7 @@ absl::StatusOr<std::vector<ActorForecast>> Decode(const NetworkWeights& weights,
     const EncodedActor& actor = input.actors[a];
     ActorForecast f;
     f.track_index = track;
+    f.roi_nodes = actor.num_nodes;
     double total = 0.0;
     for (size_t m = 0; m < proposals[next].size(); ++m, ++item) {
       const Proposal& p = proposals[next][m];

@@ -37,6 +37,12 @@ TEST_F(EngineTest, ForecastsEveryTargetWithScoredModes) {
   EXPECT_GT(p.roi_nodes, 0);
   EXPECT_GT(p.global_nodes, 0);
   EXPECT_LE(p.global_nodes, p.roi_nodes);
+  int32_t per_actor_nodes = 0;
+  for (const ActorForecast& a : p.actors) {
+    EXPECT_EQ(a.status.ok(), a.roi_nodes > 0) << a.track_index;  // 0 for the fallback.
+    per_actor_nodes += a.roi_nodes;
+  }
+  EXPECT_LE(per_actor_nodes, p.roi_nodes);  // Context actors' RoIs are stacked too.
   for (const ActorForecast& a : p.actors) {
     ASSERT_FALSE(a.modes.empty()) << a.track_index;
     double sum = 0;

@@ -79,6 +79,7 @@ struct ActorForecast {
   // Ok for a map-based forecast. Otherwise why the actor has no LaneRoI; it
   // then gets one constant-velocity mode (kinematic fallback).
   absl::Status status;
+  int32_t roi_nodes = 0;            // Segments (nodes) of its LaneRoI; 0 for the fallback.
   std::vector<ModeForecast> modes;  // Best first.
 };
 

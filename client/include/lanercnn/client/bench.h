@@ -1,0 +1,47 @@
+// Bench: a closed-loop load generator for Forecaster.Predict.
+//
+// `concurrency` threads each send one request at a time (cycling through the
+// scene set, each thread starting at a different scene) for `duration`
+// seconds, sharing one channel (or one channel per thread). Reported: requests
+// completed, QPS, latency p50/p90/p99/max (client-side, whole call) and the
+// count per status code.
+#ifndef LANERCNN_CLIENT_BENCH_H_
+#define LANERCNN_CLIENT_BENCH_H_
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "lanercnn/client/client.h"
+
+namespace lanercnn::client {
+
+struct BenchOptions {
+  int concurrency = 4;
+  double duration_seconds = 10.0;
+  double warmup_seconds = 1.0;  // Requests in this first period are not counted.
+  bool channel_per_thread = false;
+  std::vector<v1::PredictRequest> scenes;
+};
+
+struct BenchResult {
+  int64_t requests = 0;  // Counted (after warm-up), any outcome.
+  double seconds = 0.0;  // Measured period.
+  double qps = 0.0;
+  double p50_ms = 0, p90_ms = 0, p99_ms = 0, max_ms = 0, mean_ms = 0;
+  std::map<std::string, int64_t> by_code;  // "OK", "RESOURCE_EXHAUSTED", ...
+  int64_t forecasts = 0;                   // Actors forecast in OK responses.
+};
+
+BenchResult RunBench(const ClientOptions& client_options, const BenchOptions& options);
+
+// Quantile of sorted latencies (nearest rank).
+double Percentile(const std::vector<double>& sorted, double q);
+
+std::string FormatBenchResult(const BenchOptions& options, const BenchResult& result);
+std::string BenchResultJson(const BenchOptions& options, const BenchResult& result);
+
+}  // namespace lanercnn::client
+
+#endif  // LANERCNN_CLIENT_BENCH_H_

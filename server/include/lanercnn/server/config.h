@@ -1,0 +1,113 @@
+// ServerConfig: everything lanercnn-server can be told, with its defaults.
+//
+// A config is built in three layers: the defaults below, then a JSON config
+// file (ParseConfigJson; keys are the field names, nested objects for
+// "limits", "forecast_policy" and "tls"; unknown keys are an error so a typo
+// is never silently ignored), then command-line flags (server_flags.h).
+// ValidateConfig checks the result once, naming the offending key.
+// docs/server.md lists every key.
+#ifndef LANERCNN_SERVER_CONFIG_H_
+#define LANERCNN_SERVER_CONFIG_H_
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "lanercnn/v1/admin.pb.h"
+#include "lanercnn/v1/common.pb.h"
+
+namespace lanercnn::server {
+
+// The limits the server enforces (admin.proto ServerLimits; same names).
+struct ServerLimits {
+  int max_actors_per_request = 512;
+  int max_states_per_actor = 100;
+  int64_t max_receive_message_bytes = 8 << 20;
+  int max_queue_depth = 64;
+  int max_predict_streams = 64;
+  int max_pending_stream_ticks = 4;
+  int default_num_modes = 6;
+  int64_t max_map_bytes = int64_t{512} << 20;
+  int max_query_results = 10000;
+  double max_query_radius = 2000.0;
+  int max_list_page_size = 1000;
+  // A state farther than this outside the map's bounding box is
+  // INVALID_ARGUMENT: the scene is on another map or in another frame.
+  double max_distance_from_map = 1000.0;
+};
+
+// Which actors are forecast (admin.proto ForecastPolicy; same names).
+struct ForecastPolicy {
+  std::vector<v1::ActorType> forecast_actor_types = {v1::ACTOR_TYPE_VEHICLE, v1::ACTOR_TYPE_BUS,
+                                                     v1::ACTOR_TYPE_TRUCK};
+  int min_history_states = 2;
+  int max_state_age_ms = 150;
+  bool skip_stationary = false;
+  double stationary_max_displacement = 0.5;
+  double max_lane_distance = 10.0;
+  int min_lane_roi_segments = 6;
+};
+
+struct TlsConfig {
+  std::string cert_file;       // PEM certificate chain; set with key_file to enable TLS.
+  std::string key_file;        // PEM private key.
+  std::string client_ca_file;  // Optional: require client certificates signed by this CA.
+};
+
+struct ServerConfig {
+  std::string listen = "127.0.0.1:50051";  // host:port; port 0 picks a free one.
+  std::string store = "maps.db";           // SQLite map store.
+  bool read_only = false;                  // Refuse writes; open the store read-only.
+  std::string weights = "models/lanercnn_interaction.safetensors";
+  // Numbered version directories (1/, 2/, ...) each with one *.safetensors
+  // file. When set it replaces `weights`: the highest version is loaded.
+  std::string model_repository;
+  int workers = 0;         // Predict worker threads; 0: one per core.
+  int engine_threads = 0;  // OpenMP threads per request; 0: max(1, cores / workers).
+  int map_workers = 2;     // Threads for MapService and Admin work.
+  int64_t region_cache_bytes = int64_t{256} << 20;
+  double region_tile_m = 50.0;  // Region boxes are snapped outward to this grid.
+  double map_refresh_interval_seconds = 0.0;  // 0: ask the store on every request.
+  std::string auth_token;       // Bearer token for writes; never put in a config file.
+  std::string auth_token_file;  // File whose first line is the token.
+  TlsConfig tls;
+  std::string metrics_listen;   // host:port of the Prometheus /metrics endpoint; empty: off.
+  double drain_timeout_seconds = 30.0;
+  std::string log_level = "info";   // trace, debug, info, warn, error, off.
+  std::string log_format = "text";  // text or json (one object per line).
+  bool reflection = true;
+  ServerLimits limits;
+  ForecastPolicy forecast_policy;
+};
+
+// Applies the keys of a JSON object to `config` (keys absent keep their
+// values). InvalidArgument names the key: "limits.max_actors_per_request:
+// expected an integer".
+absl::Status ParseConfigJson(std::string_view json, ServerConfig& config);
+absl::Status LoadConfigFile(const std::string& path, ServerConfig& config);
+
+// Range and consistency checks, naming the key.
+absl::Status ValidateConfig(const ServerConfig& config);
+
+// Reads auth_token_file into auth_token when set (first line, trimmed).
+absl::Status ResolveAuthToken(ServerConfig& config);
+
+// Effective worker and engine thread counts for a machine with `cores` cores.
+struct ThreadPlan {
+  int workers = 1;
+  int engine_threads = 1;
+};
+ThreadPlan PlanThreads(const ServerConfig& config, int cores);
+
+// ActorType names as in the proto ("ACTOR_TYPE_VEHICLE"), also accepted
+// without the prefix in any case ("vehicle").
+absl::Status ParseActorType(std::string_view name, v1::ActorType& out);
+
+v1::ServerLimits ToProto(const ServerLimits& limits);
+v1::ForecastPolicy ToProto(const ForecastPolicy& policy);
+
+}  // namespace lanercnn::server
+
+#endif  // LANERCNN_SERVER_CONFIG_H_

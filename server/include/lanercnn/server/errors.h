@@ -1,0 +1,86 @@
+// RpcError: one failed call as the API's error model describes it
+// (proto/lanercnn/v1/errors.proto): a canonical code, a message, and the
+// google.rpc.Status details — always an ErrorInfo with the ErrorReason and
+// domain "lanercnn.v1", plus BadRequest field violations, a QuotaFailure, a
+// ResourceInfo or a RetryInfo where the code calls for them.
+//
+// Inside the server every failure is an RpcError (or an absl::Status turned
+// into one by FromAbsl); only the RPC edge turns it into a grpc::Status (unary
+// calls, trailer `grpc-status-details-bin`) or a google.rpc.Status
+// (PredictStream ticks, inline).
+#ifndef LANERCNN_SERVER_ERRORS_H_
+#define LANERCNN_SERVER_ERRORS_H_
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "google/rpc/status.pb.h"
+#include "grpcpp/support/status.h"
+#include "lanercnn/v1/errors.pb.h"
+
+namespace lanercnn::server {
+
+inline constexpr char kErrorDomain[] = "lanercnn.v1";
+
+// At most this many field violations are listed in one BadRequest; the
+// message says how many more there were.
+inline constexpr int kMaxFieldViolations = 100;
+
+struct FieldViolation {
+  std::string field;        // Path from the request root: "actors[3].states[7].x".
+  std::string description;  // Starts with the actor ("actor 'veh-17': x is NaN") where there is one.
+};
+
+struct RpcError {
+  grpc::StatusCode code = grpc::StatusCode::OK;
+  std::string message;
+  v1::ErrorReason reason = v1::ERROR_REASON_UNSPECIFIED;
+  std::map<std::string, std::string> metadata;  // ErrorInfo.metadata.
+  std::vector<FieldViolation> violations;       // BadRequest.
+  int64_t omitted_violations = 0;               // Found but not listed.
+  std::string quota_subject;                    // QuotaFailure: the ServerLimits field.
+  std::string quota_description;
+  std::string resource_type;                    // ResourceInfo (NOT_FOUND).
+  std::string resource_name;
+  double retry_delay_seconds = -1;              // RetryInfo when >= 0.
+
+  bool ok() const { return code == grpc::StatusCode::OK; }
+
+  // Adds a violation, counting (not listing) those beyond kMaxFieldViolations.
+  void AddViolation(std::string field, std::string description);
+
+  google::rpc::Status ToRpcStatus() const;
+  grpc::Status ToGrpcStatus() const;
+};
+
+// Constructors for the common cases.
+RpcError InvalidArgument(std::vector<FieldViolation> violations);
+RpcError InvalidField(std::string field, std::string description);
+RpcError LimitExceeded(std::string limit, int64_t limit_value, int64_t value, std::string field,
+                       std::string description);
+RpcError MapNotFound(const std::string& map_id);
+RpcError Unavailable(v1::ErrorReason reason, std::string message, double retry_seconds);
+RpcError QueueFull(int64_t queue_depth);
+RpcError DeadlineExceeded(std::string stage);
+RpcError Cancelled();
+RpcError Internal(std::string message);
+RpcError Unauthenticated(std::string message);
+RpcError ReadOnly();
+
+// An absl::Status from a lower module as an RpcError with `reason` (used when
+// the status carries no more structure than its code and message).
+RpcError FromAbsl(const absl::Status& status,
+                  v1::ErrorReason reason = v1::ERROR_REASON_UNSPECIFIED);
+
+// The `ErrorReason` value's full name ("ERROR_REASON_MAP_NOT_FOUND").
+std::string ReasonName(v1::ErrorReason reason);
+
+// Name of a grpc::StatusCode as in the canonical list ("INVALID_ARGUMENT").
+const char* StatusCodeName(int code);
+
+}  // namespace lanercnn::server
+
+#endif  // LANERCNN_SERVER_ERRORS_H_

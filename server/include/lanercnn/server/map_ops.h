@@ -1,0 +1,89 @@
+// MapOps: what MapService does, independent of gRPC — listing, metadata,
+// deletion, lane queries and the IngestMap upload — on the server's map
+// store, with the API's validation, paging and error model.
+//
+// Writes (ingest, delete) are serialised by one mutex, so the optimistic
+// concurrency checks (expected_version) and the write are atomic with
+// respect to this server's other writes. (Another process writing the same
+// store file, e.g. lanercnn-map, is not covered: run one writer.)
+//
+// Ingest uses the same code path as `lanercnn-map ingest`
+// (mapdb::DetectMapFormat, ImportMap, Sha256Hex, MapStore::Ingest); the
+// upload is bounded by max_map_bytes before and after gunzip.
+#ifndef LANERCNN_SERVER_MAP_OPS_H_
+#define LANERCNN_SERVER_MAP_OPS_H_
+
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <string>
+
+#include "lanercnn/mapdb/map_store.h"
+#include "lanercnn/server/config.h"
+#include "lanercnn/server/errors.h"
+#include "lanercnn/server/lane_index.h"
+#include "lanercnn/server/map_catalog.h"
+#include "lanercnn/server/region_cache.h"
+#include "lanercnn/v1/map_service.pb.h"
+
+namespace lanercnn::server {
+
+class MapOps {
+ public:
+  MapOps(mapdb::MapStore& store, MapCatalog& catalog, RegionCache& regions, LaneIndexCache& lanes,
+         const ServerLimits& limits);
+
+  RpcError List(const v1::ListMapsRequest& request, v1::ListMapsResponse& response);
+  RpcError Get(const v1::GetMapRequest& request, v1::MapInfo& response);
+  RpcError Delete(const v1::DeleteMapRequest& request, v1::DeleteMapResponse& response);
+  RpcError Query(const v1::QueryLanesRequest& request, v1::QueryLanesResponse& response);
+
+  // Every stored map (for ServerStatus), ordered by id, at most `limit`
+  // (without total lane lengths, which would load every lane graph).
+  RpcError All(int limit, std::vector<v1::MapInfo>& maps, int64_t& count);
+
+  // One IngestMap stream. Feed every message to Add (an error ends the
+  // stream), then Commit after the client half-closed.
+  class Upload {
+   public:
+    explicit Upload(MapOps& ops);
+    RpcError Add(const v1::IngestMapRequest& message);
+    // `abandoned` is asked right before the commit (cancellation, deadline).
+    RpcError Commit(const std::function<RpcError()>& abandoned, v1::IngestMapResponse& response);
+
+   private:
+    MapOps& ops_;
+    std::chrono::steady_clock::time_point started_;
+    bool have_header_ = false;
+    v1::IngestMapHeader header_;
+    std::string bytes_;
+    int64_t messages_ = 0;
+  };
+
+ private:
+  RpcError CheckMapId(const std::string& map_id, const char* field) const;
+  double TotalLength(const std::string& map_id, int64_t version);
+
+  mapdb::MapStore& store_;
+  MapCatalog& catalog_;
+  RegionCache& regions_;
+  LaneIndexCache& lanes_;
+  const ServerLimits& limits_;
+  std::mutex write_mutex_;
+  // Total centreline length per (map id, version): computed once, from the
+  // lane index, then remembered (a double per version ever seen).
+  std::mutex length_mutex_;
+  std::map<std::pair<std::string, int64_t>, double> lengths_;
+};
+
+// Inflates gzip `bytes`, failing with RESOURCE_EXHAUSTED (as an RpcError)
+// past `max_bytes` of output.
+RpcError BoundedGunzip(const std::string& bytes, int64_t max_bytes, const std::string& name,
+                       std::string& out);
+
+}  // namespace lanercnn::server
+
+#endif  // LANERCNN_SERVER_MAP_OPS_H_

@@ -1,0 +1,64 @@
+// SceneRequest: a validated PredictRequest as the engine sees it — a
+// scenes::Window on the model's 10 Hz history grid ending at the reference
+// time — plus which actors are forecast and why the others are not.
+//
+// Resampling (forecaster.proto, Actor.states): states older than the history
+// window (history_seconds before the reference time) are ignored; grid step
+// times are reference - (past_steps - 1 - i) * dt. A grid time between two
+// states is linearly interpolated (position, velocity when both states have
+// it, heading along the shorter arc when both have it); a grid time before
+// the first state is masked (no extrapolation backwards); a grid time after
+// the last state — only possible within max_state_age_ms of the reference —
+// is extrapolated at the last velocity (recorded, else from the last two
+// states, else held).
+//
+// Only actors valid at the present step are window tracks (context for every
+// forecast). Forecast targets are the tracks that pass the ForecastPolicy
+// checks that need no map, in this order: requested (target_actor_ids), a
+// forecast type, min_history_states inside the history window, latest state
+// at most max_state_age_ms old, and not stationary (when skip_stationary).
+#ifndef LANERCNN_SERVER_SCENE_REQUEST_H_
+#define LANERCNN_SERVER_SCENE_REQUEST_H_
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "lanercnn/scenes/windows.h"
+#include "lanercnn/server/config.h"
+#include "lanercnn/v1/forecaster.pb.h"
+
+namespace lanercnn::server {
+
+struct GridSpec {
+  int past_steps = 20;  // Including the present.
+  int future_steps = 30;
+  double dt = 0.1;
+  double history_seconds = 2.0;
+};
+
+struct SkipDecision {
+  int actor = 0;  // Index into PredictRequest.actors.
+  v1::ForecastSkipReason reason = v1::FORECAST_SKIP_REASON_UNSPECIFIED;
+  std::string message;
+};
+
+struct SceneRequest {
+  scenes::Window window;
+  std::vector<int32_t> track_of_actor;  // Request actor -> window track, or -1.
+  std::vector<int> actor_of_track;      // Window track -> request actor.
+  std::vector<int32_t> targets;         // Window tracks to forecast, in request order.
+  std::vector<SkipDecision> skipped;    // Actors already decided not to forecast.
+  int64_t reference_time_us = 0;
+};
+
+// `request` must have passed ValidatePredictRequest.
+SceneRequest BuildSceneRequest(const v1::PredictRequest& request, const ForecastPolicy& policy,
+                               const GridSpec& grid);
+
+// The proto actor type as the scenes type (ACTOR_TYPE_UNKNOWN -> kUnknown).
+scenes::ActorType ToScenesType(v1::ActorType type);
+
+}  // namespace lanercnn::server
+
+#endif  // LANERCNN_SERVER_SCENE_REQUEST_H_

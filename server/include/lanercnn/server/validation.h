@@ -1,0 +1,42 @@
+// Request validation: the rules of forecaster.proto checked before any work.
+//
+// ValidatePredictRequest checks everything that needs no map: limits first
+// (RESOURCE_EXHAUSTED with a QuotaFailure naming the ServerLimits field and a
+// BadRequest naming the request field), then every field rule, collecting
+// every violation (INVALID_ARGUMENT + BadRequest; field paths from the
+// request root, descriptions starting with the actor id). CheckMapDistance
+// adds the one rule that needs the map: no state far outside its bounds.
+#ifndef LANERCNN_SERVER_VALIDATION_H_
+#define LANERCNN_SERVER_VALIDATION_H_
+
+#include <string>
+#include <string_view>
+
+#include "lanercnn/mapdb/region_graph.h"
+#include "lanercnn/server/config.h"
+#include "lanercnn/server/errors.h"
+#include "lanercnn/v1/forecaster.pb.h"
+
+namespace lanercnn::server {
+
+// OK (code OK) or the error to return. `max_modes` is the model's largest K.
+RpcError ValidatePredictRequest(const v1::PredictRequest& request, const ServerLimits& limits,
+                                int max_modes);
+
+// INVALID_ARGUMENT naming every state farther than `max_distance` metres
+// outside `bounds` (the map's bounding box).
+RpcError CheckMapDistance(const v1::PredictRequest& request, const mapdb::Box2& bounds,
+                          double max_distance);
+
+// request_id rule: at most 128 printable ASCII characters.
+bool IsValidRequestId(std::string_view id);
+// 1 to 64 bytes of valid UTF-8.
+bool IsValidActorId(std::string_view id);
+
+// The actor as descriptions name it: "actor 'veh-17'" (or "actor #3" when
+// the id is unusable).
+std::string ActorLabel(const v1::Actor& actor, int index);
+
+}  // namespace lanercnn::server
+
+#endif  // LANERCNN_SERVER_VALIDATION_H_

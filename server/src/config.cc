@@ -1,0 +1,317 @@
+#include "lanercnn/server/config.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_format.h"
+
+namespace lanercnn::server {
+namespace {
+
+using Json = nlohmann::json;
+
+absl::Status TypeError(const std::string& key, const char* expected) {
+  return absl::InvalidArgumentError(absl::StrFormat("config key %s: expected %s", key, expected));
+}
+
+// One JSON object's keys applied through setters; unknown keys are errors.
+class ObjectReader {
+ public:
+  using Setter = std::function<absl::Status(const Json&, const std::string& key)>;
+  ObjectReader(std::string prefix) : prefix_(std::move(prefix)) {}
+
+  void Int(const char* name, int& out) {
+    setters_[name] = [&out](const Json& v, const std::string& key) {
+      if (!v.is_number_integer()) return TypeError(key, "an integer");
+      const auto x = v.get<int64_t>();
+      if (x < INT32_MIN || x > INT32_MAX) return TypeError(key, "a 32-bit integer");
+      out = static_cast<int>(x);
+      return absl::OkStatus();
+    };
+  }
+  void Int64(const char* name, int64_t& out) {
+    setters_[name] = [&out](const Json& v, const std::string& key) {
+      if (!v.is_number_integer()) return TypeError(key, "an integer");
+      out = v.get<int64_t>();
+      return absl::OkStatus();
+    };
+  }
+  void Double(const char* name, double& out) {
+    setters_[name] = [&out](const Json& v, const std::string& key) {
+      if (!v.is_number()) return TypeError(key, "a number");
+      out = v.get<double>();
+      return absl::OkStatus();
+    };
+  }
+  void Bool(const char* name, bool& out) {
+    setters_[name] = [&out](const Json& v, const std::string& key) {
+      if (!v.is_boolean()) return TypeError(key, "true or false");
+      out = v.get<bool>();
+      return absl::OkStatus();
+    };
+  }
+  void String(const char* name, std::string& out) {
+    setters_[name] = [&out](const Json& v, const std::string& key) {
+      if (!v.is_string()) return TypeError(key, "a string");
+      out = v.get<std::string>();
+      return absl::OkStatus();
+    };
+  }
+  void Custom(const char* name, Setter setter) { setters_[name] = std::move(setter); }
+
+  absl::Status Apply(const Json& object) const {
+    if (!object.is_object()) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "config%s: expected an object", prefix_.empty() ? "" : " key " + prefix_));
+    }
+    for (const auto& [name, value] : object.items()) {
+      const std::string key = prefix_.empty() ? name : prefix_ + "." + name;
+      const auto it = setters_.find(name);
+      if (it == setters_.end()) {
+        return absl::InvalidArgumentError(absl::StrFormat("config key %s: unknown key", key));
+      }
+      if (absl::Status s = it->second(value, key); !s.ok()) return s;
+    }
+    return absl::OkStatus();
+  }
+
+ private:
+  std::string prefix_;
+  std::map<std::string, Setter> setters_;
+};
+
+absl::Status ApplyLimits(const Json& j, ServerLimits& l) {
+  ObjectReader r("limits");
+  r.Int("max_actors_per_request", l.max_actors_per_request);
+  r.Int("max_states_per_actor", l.max_states_per_actor);
+  r.Int64("max_receive_message_bytes", l.max_receive_message_bytes);
+  r.Int("max_queue_depth", l.max_queue_depth);
+  r.Int("max_predict_streams", l.max_predict_streams);
+  r.Int("max_pending_stream_ticks", l.max_pending_stream_ticks);
+  r.Int("default_num_modes", l.default_num_modes);
+  r.Int64("max_map_bytes", l.max_map_bytes);
+  r.Int("max_query_results", l.max_query_results);
+  r.Double("max_query_radius", l.max_query_radius);
+  r.Int("max_list_page_size", l.max_list_page_size);
+  r.Double("max_distance_from_map", l.max_distance_from_map);
+  return r.Apply(j);
+}
+
+absl::Status ApplyPolicy(const Json& j, ForecastPolicy& p) {
+  ObjectReader r("forecast_policy");
+  r.Custom("forecast_actor_types", [&p](const Json& v, const std::string& key) {
+    if (!v.is_array()) return TypeError(key, "an array of actor type names");
+    std::vector<v1::ActorType> types;
+    for (const Json& e : v) {
+      if (!e.is_string()) return TypeError(key, "an array of actor type names");
+      v1::ActorType t;
+      if (absl::Status s = ParseActorType(e.get<std::string>(), t); !s.ok()) {
+        return absl::InvalidArgumentError(absl::StrFormat("config key %s: %s", key, s.message()));
+      }
+      types.push_back(t);
+    }
+    p.forecast_actor_types = std::move(types);
+    return absl::OkStatus();
+  });
+  r.Int("min_history_states", p.min_history_states);
+  r.Int("max_state_age_ms", p.max_state_age_ms);
+  r.Bool("skip_stationary", p.skip_stationary);
+  r.Double("stationary_max_displacement", p.stationary_max_displacement);
+  r.Double("max_lane_distance", p.max_lane_distance);
+  r.Int("min_lane_roi_segments", p.min_lane_roi_segments);
+  return r.Apply(j);
+}
+
+absl::Status ApplyTls(const Json& j, TlsConfig& t) {
+  ObjectReader r("tls");
+  r.String("cert_file", t.cert_file);
+  r.String("key_file", t.key_file);
+  r.String("client_ca_file", t.client_ca_file);
+  return r.Apply(j);
+}
+
+absl::Status Range(bool ok, const char* key, const char* rule) {
+  if (ok) return absl::OkStatus();
+  return absl::InvalidArgumentError(absl::StrFormat("config key %s: must be %s", key, rule));
+}
+
+}  // namespace
+
+absl::Status ParseActorType(std::string_view name, v1::ActorType& out) {
+  std::string upper;
+  for (char c : name) upper += static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  if (upper.rfind("ACTOR_TYPE_", 0) != 0) upper = "ACTOR_TYPE_" + upper;
+  v1::ActorType t;
+  if (!v1::ActorType_Parse(upper, &t) || t == v1::ACTOR_TYPE_UNSPECIFIED) {
+    return absl::InvalidArgumentError(absl::StrFormat("unknown actor type '%s'", name));
+  }
+  out = t;
+  return absl::OkStatus();
+}
+
+absl::Status ParseConfigJson(std::string_view text, ServerConfig& c) {
+  const Json j = Json::parse(text.begin(), text.end(), nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded()) return absl::InvalidArgumentError("config: not valid JSON");
+  ObjectReader r("");
+  r.String("listen", c.listen);
+  r.String("store", c.store);
+  r.Bool("read_only", c.read_only);
+  r.String("weights", c.weights);
+  r.String("model_repository", c.model_repository);
+  r.Int("workers", c.workers);
+  r.Int("engine_threads", c.engine_threads);
+  r.Int("map_workers", c.map_workers);
+  r.Int64("region_cache_bytes", c.region_cache_bytes);
+  r.Double("region_tile_m", c.region_tile_m);
+  r.Double("map_refresh_interval_seconds", c.map_refresh_interval_seconds);
+  r.Custom("auth_token", [](const Json&, const std::string& key) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "config key %s: put the token in a file and name it with auth_token_file (or set "
+        "LANERCNN_AUTH_TOKEN)", key));
+  });
+  r.String("auth_token_file", c.auth_token_file);
+  r.Custom("tls", [&c](const Json& v, const std::string&) { return ApplyTls(v, c.tls); });
+  r.String("metrics_listen", c.metrics_listen);
+  r.Double("drain_timeout_seconds", c.drain_timeout_seconds);
+  r.String("log_level", c.log_level);
+  r.String("log_format", c.log_format);
+  r.Bool("reflection", c.reflection);
+  r.Custom("limits", [&c](const Json& v, const std::string&) { return ApplyLimits(v, c.limits); });
+  r.Custom("forecast_policy",
+           [&c](const Json& v, const std::string&) { return ApplyPolicy(v, c.forecast_policy); });
+  return r.Apply(j);
+}
+
+absl::Status LoadConfigFile(const std::string& path, ServerConfig& config) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return absl::NotFoundError(absl::StrFormat("cannot read config file %s", path));
+  std::stringstream ss;
+  ss << in.rdbuf();
+  absl::Status s = ParseConfigJson(ss.str(), config);
+  if (!s.ok()) return absl::InvalidArgumentError(absl::StrFormat("%s: %s", path, s.message()));
+  return absl::OkStatus();
+}
+
+absl::Status ValidateConfig(const ServerConfig& c) {
+  const ServerLimits& l = c.limits;
+  const ForecastPolicy& p = c.forecast_policy;
+  const absl::Status checks[] = {
+      Range(!c.listen.empty() && c.listen.find(':') != std::string::npos, "listen", "host:port"),
+      Range(!c.store.empty(), "store", "a path"),
+      Range(!c.weights.empty() || !c.model_repository.empty(), "weights",
+            "a path (or set model_repository)"),
+      Range(c.workers >= 0 && c.workers <= 1024, "workers", "in [0, 1024]"),
+      Range(c.engine_threads >= 0 && c.engine_threads <= 1024, "engine_threads", "in [0, 1024]"),
+      Range(c.map_workers >= 1 && c.map_workers <= 64, "map_workers", "in [1, 64]"),
+      Range(c.region_cache_bytes >= 0, "region_cache_bytes", ">= 0"),
+      Range(std::isfinite(c.region_tile_m) && c.region_tile_m >= 1 && c.region_tile_m <= 10000,
+            "region_tile_m", "in [1, 10000]"),
+      Range(std::isfinite(c.map_refresh_interval_seconds) && c.map_refresh_interval_seconds >= 0,
+            "map_refresh_interval_seconds", ">= 0"),
+      Range(c.tls.cert_file.empty() == c.tls.key_file.empty(), "tls.key_file",
+            "set together with tls.cert_file"),
+      Range(c.tls.client_ca_file.empty() || !c.tls.cert_file.empty(), "tls.client_ca_file",
+            "used only with tls.cert_file"),
+      Range(std::isfinite(c.drain_timeout_seconds) && c.drain_timeout_seconds >= 0,
+            "drain_timeout_seconds", ">= 0"),
+      Range(c.log_format == "text" || c.log_format == "json", "log_format", "text or json"),
+      Range(c.log_level == "trace" || c.log_level == "debug" || c.log_level == "info" ||
+                c.log_level == "warn" || c.log_level == "error" || c.log_level == "off",
+            "log_level", "trace, debug, info, warn, error or off"),
+      Range(l.max_actors_per_request >= 1, "limits.max_actors_per_request", ">= 1"),
+      Range(l.max_states_per_actor >= 1, "limits.max_states_per_actor", ">= 1"),
+      Range(l.max_receive_message_bytes >= 1024 && l.max_receive_message_bytes <= INT32_MAX,
+            "limits.max_receive_message_bytes", "in [1024, 2^31 - 1]"),
+      Range(l.max_queue_depth >= 0, "limits.max_queue_depth", ">= 0"),
+      Range(l.max_predict_streams >= 0, "limits.max_predict_streams", ">= 0"),
+      Range(l.max_pending_stream_ticks >= 1, "limits.max_pending_stream_ticks", ">= 1"),
+      Range(l.default_num_modes >= 1 && l.default_num_modes <= 6, "limits.default_num_modes",
+            "in [1, 6]"),
+      Range(l.max_map_bytes >= 1, "limits.max_map_bytes", ">= 1"),
+      Range(l.max_query_results >= 1, "limits.max_query_results", ">= 1"),
+      Range(std::isfinite(l.max_query_radius) && l.max_query_radius > 0,
+            "limits.max_query_radius", "> 0"),
+      Range(l.max_list_page_size >= 1, "limits.max_list_page_size", ">= 1"),
+      Range(std::isfinite(l.max_distance_from_map) && l.max_distance_from_map >= 0,
+            "limits.max_distance_from_map", ">= 0"),
+      Range(p.min_history_states >= 1, "forecast_policy.min_history_states", ">= 1"),
+      Range(p.max_state_age_ms >= 0, "forecast_policy.max_state_age_ms", ">= 0"),
+      Range(std::isfinite(p.stationary_max_displacement) && p.stationary_max_displacement >= 0,
+            "forecast_policy.stationary_max_displacement", ">= 0"),
+      Range(std::isfinite(p.max_lane_distance) && p.max_lane_distance > 0,
+            "forecast_policy.max_lane_distance", "> 0"),
+      Range(p.min_lane_roi_segments >= 1, "forecast_policy.min_lane_roi_segments", ">= 1"),
+  };
+  for (const absl::Status& s : checks) {
+    if (!s.ok()) return s;
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ResolveAuthToken(ServerConfig& config) {
+  if (config.auth_token_file.empty()) return absl::OkStatus();
+  std::ifstream in(config.auth_token_file);
+  if (!in) {
+    return absl::NotFoundError(
+        absl::StrFormat("cannot read auth_token_file %s", config.auth_token_file));
+  }
+  std::string line;
+  std::getline(in, line);
+  while (!line.empty() && std::isspace(static_cast<unsigned char>(line.back()))) line.pop_back();
+  size_t start = 0;
+  while (start < line.size() && std::isspace(static_cast<unsigned char>(line[start]))) ++start;
+  line = line.substr(start);
+  if (line.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("auth_token_file %s holds no token", config.auth_token_file));
+  }
+  config.auth_token = line;
+  return absl::OkStatus();
+}
+
+ThreadPlan PlanThreads(const ServerConfig& config, int cores) {
+  cores = std::max(1, cores);
+  ThreadPlan plan;
+  plan.workers = config.workers > 0 ? config.workers : cores;
+  plan.engine_threads =
+      config.engine_threads > 0 ? config.engine_threads : std::max(1, cores / plan.workers);
+  return plan;
+}
+
+v1::ServerLimits ToProto(const ServerLimits& l) {
+  v1::ServerLimits out;
+  out.set_max_actors_per_request(l.max_actors_per_request);
+  out.set_max_states_per_actor(l.max_states_per_actor);
+  out.set_max_receive_message_bytes(l.max_receive_message_bytes);
+  out.set_max_queue_depth(l.max_queue_depth);
+  out.set_max_predict_streams(l.max_predict_streams);
+  out.set_max_pending_stream_ticks(l.max_pending_stream_ticks);
+  out.set_default_num_modes(l.default_num_modes);
+  out.set_max_map_bytes(l.max_map_bytes);
+  out.set_max_query_results(l.max_query_results);
+  out.set_max_query_radius(l.max_query_radius);
+  out.set_max_list_page_size(l.max_list_page_size);
+  out.set_max_distance_from_map(l.max_distance_from_map);
+  return out;
+}
+
+v1::ForecastPolicy ToProto(const ForecastPolicy& p) {
+  v1::ForecastPolicy out;
+  for (v1::ActorType t : p.forecast_actor_types) out.add_forecast_actor_types(t);
+  out.set_min_history_states(p.min_history_states);
+  out.set_max_state_age_ms(p.max_state_age_ms);
+  out.set_skip_stationary(p.skip_stationary);
+  out.set_stationary_max_displacement(p.stationary_max_displacement);
+  out.set_max_lane_distance(p.max_lane_distance);
+  out.set_min_lane_roi_segments(p.min_lane_roi_segments);
+  return out;
+}
+
+}  // namespace lanercnn::server

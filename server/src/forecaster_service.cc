@@ -1,0 +1,355 @@
+#include <deque>
+#include <memory>
+
+#include "absl/strings/str_format.h"
+#include "lanercnn/server/services.h"
+
+namespace lanercnn::server {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+LogFields PredictFields(const std::string& request_id, const v1::PredictRequest& request,
+                        const v1::PredictResponse* response, const PredictTrace& trace) {
+  LogFields f;
+  f.Add("request_id", request_id)
+      .Add("map_id", request.map_id())
+      .Add("actors", request.actors_size())
+      .Add("stage", trace.stage);
+  if (response != nullptr) {
+    const v1::StageTimings& t = response->timings();
+    f.Add("forecasts", trace.forecasts)
+        .Add("skipped", trace.skipped)
+        .Add("context_actors", trace.context_actors)
+        .Add("roi_nodes", trace.roi_nodes)
+        .Add("map_version", static_cast<int64_t>(response->map_version()))
+        .Add("region_cache", trace.region_cache_hit ? "hit" : "miss")
+        .Add("validation_us", static_cast<int64_t>(t.validation_us()))
+        .Add("queue_us", static_cast<int64_t>(t.queue_us()))
+        .Add("region_us", static_cast<int64_t>(t.region_load_us()))
+        .Add("laneroi_us", static_cast<int64_t>(t.lane_roi_us()))
+        .Add("features_us", static_cast<int64_t>(t.features_us()))
+        .Add("network_us", static_cast<int64_t>(t.network_us()))
+        .Add("decode_us", static_cast<int64_t>(t.decode_us()));
+  }
+  return f;
+}
+
+int64_t MicrosSince(Clock::time_point t) {
+  return std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - t).count();
+}
+
+}  // namespace
+
+grpc::ServerUnaryReactor* ForecasterService::Predict(grpc::CallbackServerContext* context,
+                                                     const v1::PredictRequest* request,
+                                                     v1::PredictResponse* response) {
+  const auto received = Clock::now();
+  core_.busy_calls.fetch_add(1);
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  const std::string request_id =
+      request->request_id().empty() ? GenerateRequestId() : request->request_id();
+  LogFields base;
+  base.Add("request_id", request_id);
+  if (RpcError e = core_.CheckAccepting(); !e.ok()) {
+    FinishUnary(core_, reactor, "Predict", received, e, base);
+    return reactor;
+  }
+  RpcError invalid = core_.predictor().Validate(*request);
+  const int64_t validation_us = MicrosSince(received);
+  if (!invalid.ok()) {
+    FinishUnary(core_, reactor, "Predict", received, invalid,
+                PredictFields(request_id, *request, nullptr, PredictTrace{"validation"}));
+    return reactor;
+  }
+  PredictContext ctx;
+  ctx.received = received;
+  ctx.enqueued = Clock::now();
+  ctx.deadline = Predictor::Deadline(*request, received, SteadyDeadline(context->deadline()));
+  ctx.cancelled = [context] { return context->IsCancelled(); };
+  ctx.validation_us = validation_us;
+  ctx.request_id = request_id;
+  core_.in_flight.fetch_add(1);
+  const bool queued = core_.predict_pool().TrySubmit([this, reactor, request, response, ctx] {
+    PredictTrace trace;
+    RpcError e = core_.predictor().Run(*request, ctx, *response, trace);
+    if (e.ok()) {
+      const v1::StageTimings& t = response->timings();
+      core_.stats().RecordStages(t.queue_us(), t.region_load_us(), t.lane_roi_us(), t.features_us(),
+                                 t.network_us(), t.decode_us());
+    }
+    core_.in_flight.fetch_sub(1);
+    FinishUnary(core_, reactor, "Predict", ctx.received, e,
+                PredictFields(ctx.request_id, *request, e.ok() ? response : nullptr, trace));
+  });
+  if (!queued) {
+    core_.in_flight.fetch_sub(1);
+    FinishUnary(core_, reactor, "Predict", received, QueueFull(core_.predict_pool().queued()),
+                base);
+  }
+  return reactor;
+}
+
+// One PredictStream call: reads ahead at most max_pending_stream_ticks
+// unanswered requests, runs each on the predict pool, and writes the answers
+// strictly in request order. The reactor deletes itself once gRPC is done
+// with it and no worker job still refers to it.
+class PredictStreamReactor final
+    : public grpc::ServerBidiReactor<v1::PredictRequest, v1::PredictStreamResponse> {
+ public:
+  PredictStreamReactor(ServerCore& core, ForecasterService& service,
+                       grpc::CallbackServerContext* context)
+      : core_(core), service_(service), context_(context), received_(Clock::now()) {
+    core_.busy_calls.fetch_add(1);
+    if (RpcError e = core_.CheckAccepting(); !e.ok()) {
+      FinishEarly(e);
+      return;
+    }
+    if (core_.open_streams.fetch_add(1) >= core_.config().limits.max_predict_streams) {
+      core_.open_streams.fetch_sub(1);
+      RpcError full;
+      full.code = grpc::StatusCode::RESOURCE_EXHAUSTED;
+      full.reason = v1::ERROR_REASON_TOO_MANY_STREAMS;
+      full.message = absl::StrFormat("all %d PredictStream slots are in use",
+                                     core_.config().limits.max_predict_streams);
+      full.retry_delay_seconds = 1.0;
+      FinishEarly(full);
+      return;
+    }
+    counted_stream_ = true;
+    service_.Register(this);
+    registered_ = true;
+    std::lock_guard<std::mutex> lock(mu_);
+    StartReadLocked();
+  }
+
+  void OnReadDone(bool ok) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    reading_ = false;
+    if (!ok || finished_) {
+      reads_done_ = true;
+      MaybeFinishLocked();
+      return;
+    }
+    auto tick = std::make_unique<Tick>();
+    tick->seq = next_seq_++;
+    tick->received = Clock::now();
+    tick->request = std::move(read_);
+    read_.Clear();
+    Tick* t = tick.get();
+    pending_.push_back(std::move(tick));
+    StartTickLocked(*t);
+    MaybeWriteLocked();
+    StartReadLocked();
+  }
+
+  void OnWriteDone(bool ok) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    writing_ = false;
+    if (!ok) broken_ = true;
+    if (!pending_.empty()) pending_.pop_front();
+    MaybeWriteLocked();
+    StartReadLocked();
+    MaybeFinishLocked();
+  }
+
+  void OnDone() override {
+    if (registered_) service_.Unregister(this);
+    if (counted_stream_) core_.open_streams.fetch_sub(1);
+    const double seconds = std::chrono::duration<double>(Clock::now() - received_).count();
+    core_.stats().Method("PredictStream").Record(static_cast<int>(final_code_), seconds);
+    LogEvent(LogLevel::kInfo, "rpc",
+             LogFields()
+                 .Add("method", "PredictStream")
+                 .Add("code", StatusCodeName(static_cast<int>(final_code_)))
+                 .Add("ticks", static_cast<int64_t>(next_seq_))
+                 .Add("total_us", static_cast<int64_t>(seconds * 1e6)));
+    core_.busy_calls.fetch_sub(1);
+    bool destroy;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      done_ = true;
+      destroy = jobs_ == 0;
+    }
+    if (destroy) delete this;
+  }
+
+  // The server drains: answer what was read, then end with UNAVAILABLE.
+  void Drain() {
+    std::lock_guard<std::mutex> lock(mu_);
+    draining_ = true;
+    MaybeFinishLocked();
+  }
+
+ private:
+  struct Tick {
+    int64_t seq = 0;
+    Clock::time_point received;
+    v1::PredictRequest request;
+    v1::PredictStreamResponse response;
+    bool done = false;
+  };
+
+  void FinishEarly(const RpcError& e) {
+    final_code_ = e.code;
+    finished_ = true;
+    Finish(e.ToGrpcStatus());
+  }
+
+  void StartReadLocked() {
+    if (reading_ || reads_done_ || finished_ || broken_ || draining_) return;
+    if (static_cast<int>(pending_.size()) >= core_.config().limits.max_pending_stream_ticks) return;
+    reading_ = true;
+    StartRead(&read_);
+  }
+
+  void CompleteTickLocked(Tick& t, const RpcError& e) {
+    if (!e.ok()) {
+      *t.response.mutable_status() = e.ToRpcStatus();
+      t.response.clear_response();
+    } else {
+      t.response.mutable_status()->set_code(0);
+    }
+    const double seconds = std::chrono::duration<double>(Clock::now() - t.received).count();
+    core_.stats().Method("PredictStreamTick").Record(static_cast<int>(e.code), seconds);
+    t.done = true;
+  }
+
+  void StartTickLocked(Tick& t) {
+    const std::string request_id =
+        t.request.request_id().empty() ? GenerateRequestId() : t.request.request_id();
+    t.response.set_sequence(t.seq);
+    t.response.set_request_id(request_id);
+    if (RpcError e = core_.CheckAccepting(); !e.ok()) {
+      CompleteTickLocked(t, e);
+      return;
+    }
+    RpcError invalid = core_.predictor().Validate(t.request);
+    if (!invalid.ok()) {
+      CompleteTickLocked(t, invalid);
+      LogEvent(LogLevel::kWarn, "stream_tick",
+               LogFields()
+                   .Add("request_id", request_id)
+                   .Add("sequence", static_cast<int64_t>(t.seq))
+                   .Add("code", StatusCodeName(static_cast<int>(invalid.code)))
+                   .Add("error", invalid.message));
+      return;
+    }
+    PredictContext ctx;
+    ctx.received = t.received;
+    ctx.enqueued = Clock::now();
+    ctx.deadline = Predictor::Deadline(t.request, t.received, SteadyDeadline(context_->deadline()));
+    grpc::CallbackServerContext* context = context_;
+    ctx.cancelled = [context] { return context->IsCancelled(); };
+    ctx.validation_us = MicrosSince(t.received);
+    ctx.request_id = request_id;
+    ++jobs_;
+    core_.in_flight.fetch_add(1);
+    Tick* tick = &t;
+    const bool queued = core_.predict_pool().TrySubmit([this, tick, ctx] {
+      PredictTrace trace;
+      v1::PredictResponse response;
+      RpcError e = core_.predictor().Run(tick->request, ctx, response, trace);
+      core_.in_flight.fetch_sub(1);
+      LogEvent(e.ok() ? LogLevel::kInfo : LogLevel::kWarn, "stream_tick",
+               PredictFields(ctx.request_id, tick->request, e.ok() ? &response : nullptr, trace)
+                   .Add("sequence", static_cast<int64_t>(tick->seq))
+                   .Add("code", StatusCodeName(static_cast<int>(e.code))));
+      bool destroy;
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        if (e.ok()) *tick->response.mutable_response() = std::move(response);
+        CompleteTickLocked(*tick, e);
+        --jobs_;
+        MaybeWriteLocked();
+        MaybeFinishLocked();
+        destroy = done_ && jobs_ == 0;
+      }
+      if (destroy) delete this;
+    });
+    if (!queued) {
+      --jobs_;
+      core_.in_flight.fetch_sub(1);
+      CompleteTickLocked(t, QueueFull(core_.predict_pool().queued()));
+    }
+  }
+
+  void MaybeWriteLocked() {
+    if (writing_ || finished_ || broken_ || pending_.empty() || !pending_.front()->done) return;
+    writing_ = true;
+    StartWrite(&pending_.front()->response);
+  }
+
+  void MaybeFinishLocked() {
+    if (finished_ || writing_) return;
+    if (broken_) {
+      // A write failed (the client went away): nothing more can be sent.
+      if (jobs_ > 0) return;  // Let running ticks finish before ending.
+      final_code_ = grpc::StatusCode::CANCELLED;
+      finished_ = true;
+      Finish(grpc::Status(grpc::StatusCode::CANCELLED, "the stream broke"));
+      return;
+    }
+    if (!pending_.empty()) return;
+    if (reads_done_) {
+      finished_ = true;
+      if (context_->IsCancelled()) {
+        final_code_ = grpc::StatusCode::CANCELLED;
+        Finish(grpc::Status(grpc::StatusCode::CANCELLED, "cancelled by the client"));
+      } else {
+        final_code_ = grpc::StatusCode::OK;
+        Finish(grpc::Status::OK);
+      }
+    } else if (draining_) {
+      finished_ = true;
+      const RpcError e = Unavailable(v1::ERROR_REASON_DRAINING,
+                                     "the server is draining for shutdown; reconnect to another "
+                                     "replica", 0.1);
+      final_code_ = e.code;
+      Finish(e.ToGrpcStatus());
+    }
+  }
+
+  ServerCore& core_;
+  ForecasterService& service_;
+  grpc::CallbackServerContext* context_;
+  Clock::time_point received_;
+  bool counted_stream_ = false;
+  bool registered_ = false;
+
+  std::mutex mu_;
+  v1::PredictRequest read_;
+  std::deque<std::unique_ptr<Tick>> pending_;
+  int64_t next_seq_ = 0;
+  int jobs_ = 0;
+  bool reading_ = false;
+  bool reads_done_ = false;
+  bool writing_ = false;
+  bool finished_ = false;
+  bool broken_ = false;
+  bool draining_ = false;
+  bool done_ = false;
+  grpc::StatusCode final_code_ = grpc::StatusCode::OK;
+};
+
+grpc::ServerBidiReactor<v1::PredictRequest, v1::PredictStreamResponse>*
+ForecasterService::PredictStream(grpc::CallbackServerContext* context) {
+  return new PredictStreamReactor(core_, *this, context);
+}
+
+void ForecasterService::Register(PredictStreamReactor* stream) {
+  std::lock_guard<std::mutex> lock(streams_mutex_);
+  streams_.insert(stream);
+}
+
+void ForecasterService::Unregister(PredictStreamReactor* stream) {
+  std::lock_guard<std::mutex> lock(streams_mutex_);
+  streams_.erase(stream);
+}
+
+void ForecasterService::Drain() {
+  std::lock_guard<std::mutex> lock(streams_mutex_);
+  for (PredictStreamReactor* s : streams_) s->Drain();
+}
+
+}  // namespace lanercnn::server

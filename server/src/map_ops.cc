@@ -1,0 +1,510 @@
+#include "lanercnn/server/map_ops.h"
+
+#include <zlib.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "absl/strings/str_format.h"
+#include "lanercnn/mapdb/importer.h"
+#include "lanercnn/server/map_convert.h"
+
+namespace lanercnn::server {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::string Hex(std::string_view s) {
+  static const char* const kDigits = "0123456789abcdef";
+  std::string out;
+  for (unsigned char c : s) {
+    out += kDigits[c >> 4];
+    out += kDigits[c & 15];
+  }
+  return out;
+}
+
+bool Unhex(std::string_view s, std::string& out) {
+  if (s.size() % 2 != 0) return false;
+  out.clear();
+  auto val = [](char c) -> int {
+    if (c >= '0' && c <= '9') return c - '0';
+    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+    return -1;
+  };
+  for (size_t i = 0; i < s.size(); i += 2) {
+    const int a = val(s[i]), b = val(s[i + 1]);
+    if (a < 0 || b < 0) return false;
+    out += static_cast<char>(a * 16 + b);
+  }
+  return true;
+}
+
+uint64_t Fnv1a(std::string_view s) {
+  uint64_t h = 1469598103934665603ULL;
+  for (unsigned char c : s) {
+    h ^= c;
+    h *= 1099511628211ULL;
+  }
+  return h;
+}
+
+RpcError BadPageToken(const std::string& why) {
+  RpcError e = InvalidField("page_token", why);
+  e.reason = v1::ERROR_REASON_INVALID_PAGE_TOKEN;
+  return e;
+}
+
+RpcError VersionConflict(const std::string& map_id, int64_t expected, int64_t current) {
+  RpcError e;
+  e.code = grpc::StatusCode::ABORTED;
+  e.reason = v1::ERROR_REASON_VERSION_CONFLICT;
+  e.message = absl::StrFormat("map '%s' is at version %d, not the expected %d", map_id, current,
+                              expected);
+  e.metadata["map_id"] = map_id;
+  e.metadata["expected_version"] = std::to_string(expected);
+  e.metadata["current_version"] = std::to_string(current);
+  e.retry_delay_seconds = 0.1;
+  return e;
+}
+
+RpcError StoreError(const absl::Status& s, const std::string& map_id) {
+  if (absl::IsNotFound(s)) return MapNotFound(map_id);
+  return FromAbsl(s);
+}
+
+bool IsLowerHex64(const std::string& s) {
+  if (s.size() != 64) return false;
+  for (char c : s) {
+    if (!((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'))) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+RpcError BoundedGunzip(const std::string& bytes, int64_t max_bytes, const std::string& name,
+                       std::string& out) {
+  out.clear();
+  z_stream zs{};
+  if (inflateInit2(&zs, 16 + MAX_WBITS) != Z_OK) return Internal("zlib init failed");
+  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(bytes.data()));
+  zs.avail_in = static_cast<uInt>(bytes.size());
+  char buffer[1 << 16];
+  int rc = Z_OK;
+  while (rc != Z_STREAM_END) {
+    zs.next_out = reinterpret_cast<Bytef*>(buffer);
+    zs.avail_out = sizeof(buffer);
+    rc = inflate(&zs, Z_NO_FLUSH);
+    if (rc != Z_OK && rc != Z_STREAM_END) {
+      inflateEnd(&zs);
+      return InvalidField("chunk", absl::StrFormat("%s: not valid gzip data (%s)", name,
+                                                    zs.msg != nullptr ? zs.msg : "corrupt"));
+    }
+    out.append(buffer, sizeof(buffer) - zs.avail_out);
+    if (static_cast<int64_t>(out.size()) > max_bytes) {
+      inflateEnd(&zs);
+      out.clear();
+      return LimitExceeded("max_map_bytes", max_bytes, max_bytes + 1, "chunk",
+                           absl::StrFormat("%s inflates to more than %d bytes", name, max_bytes));
+    }
+    if (rc != Z_STREAM_END && zs.avail_in == 0 && zs.avail_out != 0) {
+      inflateEnd(&zs);
+      return InvalidField("chunk", absl::StrFormat("%s: truncated gzip data", name));
+    }
+  }
+  inflateEnd(&zs);
+  return RpcError{};
+}
+
+MapOps::MapOps(mapdb::MapStore& store, MapCatalog& catalog, RegionCache& regions,
+               LaneIndexCache& lanes, const ServerLimits& limits)
+    : store_(store), catalog_(catalog), regions_(regions), lanes_(lanes), limits_(limits) {}
+
+RpcError MapOps::CheckMapId(const std::string& map_id, const char* field) const {
+  if (absl::Status s = mapdb::ValidateMapId(map_id); !s.ok()) {
+    return InvalidField(field, std::string(s.message()));
+  }
+  return RpcError{};
+}
+
+double MapOps::TotalLength(const std::string& map_id, int64_t version) {
+  {
+    std::lock_guard<std::mutex> lock(length_mutex_);
+    auto it = lengths_.find({map_id, version});
+    if (it != lengths_.end()) return it->second;
+  }
+  auto index = lanes_.Get(map_id);
+  if (!index.ok() || (*index)->version() != version) return -1;
+  std::lock_guard<std::mutex> lock(length_mutex_);
+  lengths_[{map_id, version}] = (*index)->total_length();
+  return (*index)->total_length();
+}
+
+RpcError MapOps::List(const v1::ListMapsRequest& r, v1::ListMapsResponse& out) {
+  if (r.page_size() < 0) return InvalidField("page_size", "must be >= 0");
+  const int size = std::min(r.page_size() == 0 ? 100 : r.page_size(), limits_.max_list_page_size);
+  std::string after;
+  if (!r.page_token().empty()) {
+    if (r.page_token().rfind("lm1:", 0) != 0 || !Unhex(r.page_token().substr(4), after)) {
+      return BadPageToken("not a ListMaps page token");
+    }
+  }
+  auto maps = store_.ListMaps();
+  if (!maps.ok()) return FromAbsl(maps.status());
+  for (const mapdb::MapInfo& m : *maps) {
+    if (!after.empty() && m.map_id <= after) continue;
+    if (out.maps_size() == size) {
+      out.set_next_page_token("lm1:" + Hex(out.maps(out.maps_size() - 1).map_id()));
+      break;
+    }
+    *out.add_maps() = ToProto(m, TotalLength(m.map_id, m.version));
+  }
+  return RpcError{};
+}
+
+RpcError MapOps::All(int limit, std::vector<v1::MapInfo>& out, int64_t& count) {
+  auto maps = store_.ListMaps();
+  if (!maps.ok()) return FromAbsl(maps.status());
+  count = static_cast<int64_t>(maps->size());
+  for (const mapdb::MapInfo& m : *maps) {
+    if (static_cast<int>(out.size()) >= limit) break;
+    out.push_back(ToProto(m));
+  }
+  return RpcError{};
+}
+
+RpcError MapOps::Get(const v1::GetMapRequest& r, v1::MapInfo& out) {
+  if (RpcError e = CheckMapId(r.map_id(), "map_id"); !e.ok()) return e;
+  auto info = store_.GetMap(r.map_id());
+  if (!info.ok()) return StoreError(info.status(), r.map_id());
+  out = ToProto(*info, TotalLength(info->map_id, info->version));
+  return RpcError{};
+}
+
+RpcError MapOps::Delete(const v1::DeleteMapRequest& r, v1::DeleteMapResponse& out) {
+  RpcError e;
+  if (absl::Status s = mapdb::ValidateMapId(r.map_id()); !s.ok()) {
+    e.AddViolation("map_id", std::string(s.message()));
+  }
+  if (r.has_expected_version() && r.expected_version() < 1) {
+    e.AddViolation("expected_version", "must be >= 1 when set");
+  }
+  if (!e.violations.empty()) return InvalidArgument(std::move(e.violations));
+  std::lock_guard<std::mutex> lock(write_mutex_);
+  auto info = store_.GetMap(r.map_id());
+  if (!info.ok()) return StoreError(info.status(), r.map_id());
+  if (r.has_expected_version() && r.expected_version() != info->version) {
+    return VersionConflict(r.map_id(), r.expected_version(), info->version);
+  }
+  if (absl::Status s = store_.DeleteMap(r.map_id()); !s.ok()) return StoreError(s, r.map_id());
+  catalog_.Invalidate(r.map_id());
+  regions_.Forget(r.map_id());
+  lanes_.Forget(r.map_id());
+  out.set_map_id(r.map_id());
+  out.set_deleted_version(info->version);
+  return RpcError{};
+}
+
+RpcError MapOps::Query(const v1::QueryLanesRequest& r, v1::QueryLanesResponse& out) {
+  RpcError e;
+  if (absl::Status s = mapdb::ValidateMapId(r.map_id()); !s.ok()) {
+    e.AddViolation("map_id", std::string(s.message()));
+  }
+  if (r.has_map_version() && r.map_version() < 1) {
+    e.AddViolation("map_version", "must be >= 1 when set");
+  }
+  if (r.max_results() < 0) e.AddViolation("max_results", "must be >= 0");
+  mapdb::Box2 box;
+  mapdb::Point2 center;
+  double radius = 0;
+  switch (r.region_case()) {
+    case v1::QueryLanesRequest::kBbox: {
+      const v1::BoundingBox& b = r.bbox();
+      if (!(std::isfinite(b.min_x()) && std::isfinite(b.min_y()) && std::isfinite(b.max_x()) &&
+            std::isfinite(b.max_y()) && b.min_x() <= b.max_x() && b.min_y() <= b.max_y())) {
+        e.AddViolation("bbox", "must be finite with min_x <= max_x and min_y <= max_y");
+      }
+      box = {b.min_x(), b.min_y(), b.max_x(), b.max_y()};
+      break;
+    }
+    case v1::QueryLanesRequest::kCircle: {
+      const v1::Circle& c = r.circle();
+      if (!c.has_center()) e.AddViolation("circle.center", "is required");
+      if (!(std::isfinite(c.center().x()) && std::isfinite(c.center().y()))) {
+        e.AddViolation("circle.center", "must be finite");
+      }
+      if (!(std::isfinite(c.radius()) && c.radius() > 0)) {
+        e.AddViolation("circle.radius", "must be finite and > 0");
+      }
+      center = {c.center().x(), c.center().y()};
+      radius = c.radius();
+      break;
+    }
+    default:
+      e.AddViolation("region", "set bbox or circle");
+  }
+  if (!e.violations.empty()) return InvalidArgument(std::move(e.violations));
+  if (r.has_circle() && radius > limits_.max_query_radius) {
+    return LimitExceeded("max_query_radius", std::llround(limits_.max_query_radius),
+                         std::llround(std::ceil(radius)), "circle.radius",
+                         absl::StrFormat("radius %.1f m is over the limit of %.1f m", radius,
+                                         limits_.max_query_radius));
+  }
+  const int page = std::min(r.max_results() == 0 ? 1000 : r.max_results(), limits_.max_query_results);
+
+  // The page token binds the version, the offset and every other field.
+  v1::QueryLanesRequest canonical = r;
+  canonical.clear_page_token();
+  std::string serialized;
+  canonical.SerializeToString(&serialized);
+  const std::string fingerprint = absl::StrFormat("%016x", Fnv1a(serialized));
+  int64_t token_version = 0;
+  int64_t offset = 0;
+  if (!r.page_token().empty()) {
+    char fp[17] = {0};
+    long long v = 0, o = 0;
+    if (std::sscanf(r.page_token().c_str(), "ql1:%lld:%lld:%16s", &v, &o, fp) != 3 || v < 1 ||
+        o < 0) {
+      return BadPageToken("not a QueryLanes page token");
+    }
+    if (fingerprint != fp) return BadPageToken("the token was issued for a different query");
+    token_version = v;
+    offset = o;
+  }
+
+  auto index = lanes_.Get(r.map_id());
+  if (!index.ok()) return StoreError(index.status(), r.map_id());
+  const LaneIndex& lanes = **index;
+  auto unavailable = [&](int64_t want) {
+    RpcError u;
+    u.code = grpc::StatusCode::FAILED_PRECONDITION;
+    u.reason = v1::ERROR_REASON_MAP_VERSION_UNAVAILABLE;
+    u.message = absl::StrFormat("map '%s' version %d is not held (current version %d)%s",
+                                r.map_id(), want, lanes.version(),
+                                r.page_token().empty() ? "" : "; restart without page_token");
+    u.metadata["map_id"] = r.map_id();
+    u.metadata["requested_version"] = std::to_string(want);
+    u.metadata["available_version"] = std::to_string(lanes.version());
+    return u;
+  };
+  if (r.has_map_version() && r.map_version() != lanes.version()) return unavailable(r.map_version());
+  if (token_version != 0 && token_version != lanes.version()) return unavailable(token_version);
+
+  out.set_map_id(r.map_id());
+  out.set_map_version(lanes.version());
+  if (r.has_bbox()) {
+    const std::vector<int32_t> hits = lanes.InBox(box);
+    for (size_t i = offset; i < hits.size() && out.lanes_size() < page; ++i) {
+      *out.add_lanes() = lanes.ToProto(hits[i], r.include_boundaries());
+    }
+    if (offset + out.lanes_size() < static_cast<int64_t>(hits.size())) {
+      out.set_next_page_token(absl::StrFormat("ql1:%d:%d:%s", lanes.version(),
+                                              offset + out.lanes_size(), fingerprint));
+    }
+  } else {
+    const auto hits = lanes.InCircle(center, radius);
+    for (size_t i = offset; i < hits.size() && out.lanes_size() < page; ++i) {
+      v1::Lane* lane = out.add_lanes();
+      *lane = lanes.ToProto(hits[i].first, r.include_boundaries());
+      lane->set_distance(hits[i].second);
+    }
+    if (offset + out.lanes_size() < static_cast<int64_t>(hits.size())) {
+      out.set_next_page_token(absl::StrFormat("ql1:%d:%d:%s", lanes.version(),
+                                              offset + out.lanes_size(), fingerprint));
+    }
+  }
+  return RpcError{};
+}
+
+MapOps::Upload::Upload(MapOps& ops) : ops_(ops), started_(Clock::now()) {}
+
+RpcError MapOps::Upload::Add(const v1::IngestMapRequest& m) {
+  ++messages_;
+  if (!have_header_) {
+    if (!m.has_header()) return InvalidField("header", "the first message must carry the header");
+    header_ = m.header();
+    have_header_ = true;
+    const v1::IngestMapHeader& h = header_;
+    RpcError e;
+    if (absl::Status s = mapdb::ValidateMapId(h.map_id()); !s.ok()) {
+      e.AddViolation("header.map_id", std::string(s.message()));
+    }
+    if (h.file_name().empty() || h.file_name().size() > 255 ||
+        h.file_name().find('/') != std::string::npos ||
+        h.file_name().find('\\') != std::string::npos ||
+        h.file_name().find('\0') != std::string::npos) {
+      e.AddViolation("header.file_name", "must be 1 to 255 bytes without directories");
+    }
+    if (!v1::MapFormat_IsValid(h.format())) {
+      e.AddViolation("header.format", absl::StrFormat("unknown format %d", h.format()));
+    }
+    const v1::IngestOptions& o = h.options();
+    if (o.has_origin_lat() != o.has_origin_lon()) {
+      e.AddViolation(o.has_origin_lat() ? "header.options.origin_lon" : "header.options.origin_lat",
+                     "origin_lat and origin_lon must be set together");
+    }
+    if (o.has_origin_lat() && !(std::isfinite(o.origin_lat()) && std::abs(o.origin_lat()) <= 90)) {
+      e.AddViolation("header.options.origin_lat", "must be in [-90, 90]");
+    }
+    if (o.has_origin_lon() && !(std::isfinite(o.origin_lon()) && std::abs(o.origin_lon()) <= 180)) {
+      e.AddViolation("header.options.origin_lon", "must be in [-180, 180]");
+    }
+    if (o.has_av1_successor_join_distance() &&
+        !(o.av1_successor_join_distance() > 0 && o.av1_successor_join_distance() <= 5)) {
+      e.AddViolation("header.options.av1_successor_join_distance", "must be in (0, 5]");
+    }
+    if (o.has_av1_neighbor_max_distance() &&
+        !(o.av1_neighbor_max_distance() > 0 && o.av1_neighbor_max_distance() <= 20)) {
+      e.AddViolation("header.options.av1_neighbor_max_distance", "must be in (0, 20]");
+    }
+    if (o.has_av1_neighbor_max_angle_deg() &&
+        !(o.av1_neighbor_max_angle_deg() > 0 && o.av1_neighbor_max_angle_deg() <= 90)) {
+      e.AddViolation("header.options.av1_neighbor_max_angle_deg", "must be in (0, 90]");
+    }
+    if (h.has_total_size() && h.total_size() < 0) {
+      e.AddViolation("header.total_size", "must be >= 0");
+    }
+    if (!h.sha256().empty() && !IsLowerHex64(h.sha256())) {
+      e.AddViolation("header.sha256", "must be 64 lowercase hex digits");
+    }
+    if (h.has_expected_version() && h.expected_version() < 0) {
+      e.AddViolation("header.expected_version", "must be >= 0 when set");
+    }
+    if (!e.violations.empty()) return InvalidArgument(std::move(e.violations));
+    if (h.has_total_size() && h.total_size() > ops_.limits_.max_map_bytes) {
+      return LimitExceeded("max_map_bytes", ops_.limits_.max_map_bytes, h.total_size(),
+                           "header.total_size",
+                           absl::StrFormat("%d bytes announced, at most %d allowed", h.total_size(),
+                                           ops_.limits_.max_map_bytes));
+    }
+    return RpcError{};
+  }
+  if (!m.has_chunk()) {
+    return InvalidField("header", absl::StrFormat("message %d carries a header again; only the "
+                                                  "first message may", messages_ - 1));
+  }
+  if (m.chunk().empty()) {
+    return InvalidField("chunk", absl::StrFormat("message %d is an empty chunk", messages_ - 1));
+  }
+  if (static_cast<int64_t>(bytes_.size() + m.chunk().size()) > ops_.limits_.max_map_bytes) {
+    return LimitExceeded("max_map_bytes", ops_.limits_.max_map_bytes,
+                         static_cast<int64_t>(bytes_.size() + m.chunk().size()), "chunk",
+                         absl::StrFormat("upload is over %d bytes", ops_.limits_.max_map_bytes));
+  }
+  bytes_ += m.chunk();
+  return RpcError{};
+}
+
+RpcError MapOps::Upload::Commit(const std::function<RpcError()>& abandoned,
+                                v1::IngestMapResponse& out) {
+  if (!have_header_) return InvalidField("header", "the stream carried no message");
+  const v1::IngestMapHeader& h = header_;
+  if (bytes_.empty()) return InvalidField("chunk", "no bytes were uploaded");
+  const std::string sha = mapdb::Sha256Hex(bytes_);
+  if (h.has_total_size() && h.total_size() != static_cast<int64_t>(bytes_.size())) {
+    RpcError e = InvalidField("header.total_size",
+                              absl::StrFormat("announced %d bytes, received %d", h.total_size(),
+                                              bytes_.size()));
+    e.reason = v1::ERROR_REASON_UPLOAD_MISMATCH;
+    e.metadata["expected"] = std::to_string(h.total_size());
+    e.metadata["actual"] = std::to_string(bytes_.size());
+    return e;
+  }
+  if (!h.sha256().empty() && h.sha256() != sha) {
+    RpcError e = InvalidField("header.sha256", absl::StrFormat("announced %s, received %s",
+                                                                h.sha256(), sha));
+    e.reason = v1::ERROR_REASON_UPLOAD_MISMATCH;
+    e.metadata["expected"] = h.sha256();
+    e.metadata["actual"] = sha;
+    return e;
+  }
+  const int64_t uploaded = static_cast<int64_t>(bytes_.size());
+  std::string inflated;
+  const bool gzip_magic = bytes_.size() >= 2 && static_cast<unsigned char>(bytes_[0]) == 0x1f &&
+                          static_cast<unsigned char>(bytes_[1]) == 0x8b;
+  if (h.options().gzip() || gzip_magic) {
+    if (RpcError e = BoundedGunzip(bytes_, ops_.limits_.max_map_bytes, h.file_name(), inflated);
+        !e.ok()) {
+      return e;
+    }
+    std::string().swap(bytes_);
+  } else {
+    inflated.swap(bytes_);
+  }
+
+  mapdb::MapFormat format = FromProto(h.format());
+  if (format == mapdb::MapFormat::kUnspecified) {
+    auto detected = mapdb::DetectMapFormat(h.file_name(), inflated);
+    if (!detected.ok()) return InvalidField("header.format", std::string(detected.status().message()));
+    format = *detected;
+  }
+  mapdb::ImportOptions options;
+  const v1::IngestOptions& o = h.options();
+  if (o.has_origin_lat()) options.origin_lat = o.origin_lat();
+  if (o.has_origin_lon()) options.origin_lon = o.origin_lon();
+  if (o.has_av1_successor_join_distance()) options.av1_successor_join_m = o.av1_successor_join_distance();
+  if (o.has_av1_neighbor_max_distance()) options.av1_neighbor_max_distance_m = o.av1_neighbor_max_distance();
+  if (o.has_av1_neighbor_max_angle_deg()) options.av1_neighbor_max_angle_deg = o.av1_neighbor_max_angle_deg();
+  const auto parse_start = Clock::now();
+  auto graph = mapdb::ImportMap(inflated, h.file_name(), format, options);
+  auto parse_error = [&](const absl::Status& s) {
+    RpcError e = InvalidField("chunk", std::string(s.message()));
+    e.reason = v1::ERROR_REASON_MAP_PARSE_ERROR;
+    e.metadata["file_name"] = h.file_name();
+    return e;
+  };
+  if (!graph.ok()) return parse_error(graph.status());
+  std::string().swap(inflated);
+
+  mapdb::IngestRequest request;
+  request.map_id = h.map_id();
+  request.format = format;
+  request.source_name = h.file_name();
+  request.source_sha256 = sha;
+  request.parse_seconds = std::chrono::duration<double>(Clock::now() - parse_start).count();
+
+  std::lock_guard<std::mutex> lock(ops_.write_mutex_);
+  int64_t previous = 0;
+  if (auto current = ops_.store_.GetMap(h.map_id()); current.ok()) {
+    previous = current->version;
+  } else if (!absl::IsNotFound(current.status())) {
+    return FromAbsl(current.status());
+  }
+  if (h.has_expected_version() && h.expected_version() != previous) {
+    return VersionConflict(h.map_id(), h.expected_version(), previous);
+  }
+  if (RpcError e = abandoned(); !e.ok()) return e;
+  auto info = ops_.store_.Ingest(request, *graph);
+  if (!info.ok()) {
+    if (absl::IsInvalidArgument(info.status())) return parse_error(info.status());
+    return FromAbsl(info.status());
+  }
+  ops_.catalog_.Invalidate(h.map_id());
+  ops_.regions_.Forget(h.map_id());
+  ops_.lanes_.Forget(h.map_id());
+
+  out.set_map_id(info->map_id);
+  out.set_version(info->version);
+  out.set_previous_version(previous);
+  out.set_format(ToProto(info->format));
+  out.set_lane_count(info->lane_count);
+  out.set_segment_count(info->segment_count);
+  out.set_relation_count(info->relation_count);
+  out.set_inferred_relation_count(info->inferred_relation_count);
+  for (size_t i = 0; i < info->warnings.size() && i < 100; ++i) out.add_warnings(info->warnings[i]);
+  out.set_warning_count(static_cast<int64_t>(info->warnings.size()));
+  out.set_uploaded_bytes(uploaded);
+  out.set_sha256(sha);
+  out.set_elapsed_seconds(std::chrono::duration<double>(Clock::now() - started_).count());
+  double length = 0;
+  for (const mapdb::Lane& lane : graph->lanes) length += mapdb::PolylineLength(lane.centerline);
+  {
+    std::lock_guard<std::mutex> length_lock(ops_.length_mutex_);
+    ops_.lengths_[{info->map_id, info->version}] = length;
+  }
+  *out.mutable_map() = ToProto(*info, length, uploaded);
+  return RpcError{};
+}
+
+}  // namespace lanercnn::server

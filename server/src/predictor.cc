@@ -1,0 +1,289 @@
+#include "lanercnn/server/predictor.h"
+
+#include <atomic>
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include "absl/strings/str_format.h"
+#include "lanercnn/model/scene_input.h"
+#include "lanercnn/server/scene_request.h"
+#include "lanercnn/server/validation.h"
+
+namespace lanercnn::server {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+int64_t MicrosBetween(SteadyTime a, SteadyTime b) {
+  return std::chrono::duration_cast<std::chrono::microseconds>(b - a).count();
+}
+int64_t Micros(double ms) { return static_cast<int64_t>(std::llround(ms * 1e3)); }
+
+double NormaliseAngle(double a) {
+  a = std::remainder(a, 2 * std::numbers::pi);  // [-pi, pi]
+  if (a <= -std::numbers::pi) a += 2 * std::numbers::pi;
+  return a;
+}
+
+RpcError VersionUnavailable(const std::string& map_id, int64_t requested, int64_t available) {
+  RpcError e;
+  e.code = grpc::StatusCode::FAILED_PRECONDITION;
+  e.reason = v1::ERROR_REASON_MAP_VERSION_UNAVAILABLE;
+  e.message = absl::StrFormat("map '%s' version %d is not held by this server (it holds version %d)",
+                              map_id, requested, available);
+  e.metadata["map_id"] = map_id;
+  e.metadata["requested_version"] = std::to_string(requested);
+  e.metadata["available_version"] = std::to_string(available);
+  return e;
+}
+
+// Checks the deadline and cancellation before `stage`.
+RpcError Check(const PredictContext& ctx, const char* stage) {
+  if (ctx.cancelled && ctx.cancelled()) return Cancelled();
+  if (Clock::now() >= ctx.deadline) return DeadlineExceeded(stage);
+  return RpcError{};
+}
+
+bool AllFinite(const model::ModeForecast& m) {
+  if (!std::isfinite(m.probability)) return false;
+  for (const auto& p : m.positions) {
+    if (!std::isfinite(p.x()) || !std::isfinite(p.y())) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+std::string GenerateRequestId() {
+  static std::atomic<uint64_t> counter{0};
+  thread_local std::mt19937_64 rng(std::random_device{}());
+  const uint64_t v = rng() ^ (counter.fetch_add(1) * 0x9e3779b97f4a7c15ULL);
+  return absl::StrFormat("req-%016x", v);
+}
+
+Predictor::Predictor(const ServerConfig& config, MapCatalog& catalog, RegionCache& regions,
+                     ModelRegistry& models)
+    : config_(config), catalog_(catalog), regions_(regions), models_(models) {}
+
+SteadyTime Predictor::Deadline(const v1::PredictRequest& request, SteadyTime received,
+                               SteadyTime rpc_deadline) {
+  SteadyTime d = rpc_deadline;
+  if (request.has_timeout_ms() && request.timeout_ms() > 0) {
+    d = std::min(d, received + std::chrono::milliseconds(request.timeout_ms()));
+  }
+  return d;
+}
+
+RpcError Predictor::Validate(const v1::PredictRequest& request) const {
+  const ModelPtr model = models_.Current();
+  const int max_modes = model ? model->engine.config().num_modes : 6;
+  return ValidatePredictRequest(request, config_.limits, max_modes);
+}
+
+RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext& ctx,
+                        v1::PredictResponse& response, PredictTrace& trace) const {
+  const SteadyTime started = Clock::now();
+  v1::StageTimings& timings = *response.mutable_timings();
+  timings.set_validation_us(ctx.validation_us);
+  timings.set_queue_us(std::max<int64_t>(0, MicrosBetween(ctx.enqueued, started)));
+  response.set_request_id(ctx.request_id);
+
+  trace.stage = "queue";
+  if (RpcError e = Check(ctx, "the request left the queue"); !e.ok()) return e;
+  const ModelPtr model = models_.Current();
+  if (!model) return Unavailable(v1::ERROR_REASON_WARMING_UP, "no model loaded yet", 1.0);
+  const model::ModelConfig& mc = model->engine.config();
+
+  // Map.
+  trace.stage = "map";
+  auto meta = catalog_.Get(request.map_id());
+  if (!meta.ok()) {
+    if (absl::IsNotFound(meta.status())) return MapNotFound(request.map_id());
+    return FromAbsl(meta.status());
+  }
+  if (request.has_map_version() && request.map_version() != meta->version) {
+    return VersionUnavailable(request.map_id(), request.map_version(), meta->version);
+  }
+  if (RpcError e = CheckMapDistance(request, meta->bounds, config_.limits.max_distance_from_map);
+      !e.ok()) {
+    return e;
+  }
+
+  // Scene.
+  trace.stage = "scene";
+  GridSpec grid;
+  grid.past_steps = mc.past_steps;
+  grid.future_steps = mc.future_steps;
+  grid.dt = mc.dt;
+  grid.history_seconds = mc.past_steps * mc.dt;
+  SceneRequest scene = BuildSceneRequest(request, config_.forecast_policy, grid);
+  response.set_reference_time_us(scene.reference_time_us);
+  response.set_map_id(request.map_id());
+  response.set_map_version(meta->version);
+  *response.mutable_model() = model->info;
+  int num_modes = request.num_modes() > 0 ? request.num_modes() : config_.limits.default_num_modes;
+  num_modes = std::min(num_modes, mc.num_modes);
+
+  // Reasons per request actor; forecasts per request actor.
+  std::vector<const SkipDecision*> skip_of(request.actors_size(), nullptr);
+  for (const SkipDecision& s : scene.skipped) skip_of[s.actor] = &s;
+  std::vector<SkipDecision> late_skips;  // Decided on the map or by the engine.
+  std::vector<const model::ActorForecast*> forecast_of(request.actors_size(), nullptr);
+
+  model::ScenePrediction prediction;
+  if (!scene.targets.empty()) {
+    trace.stage = "region_load";
+    if (RpcError e = Check(ctx, "loading the map region"); !e.ok()) return e;
+    std::vector<int32_t> all(scene.window.tracks.size());
+    for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int32_t>(i);
+    const mapdb::Box2 box = model::SceneRegion(scene.window, all, mc);
+    const SteadyTime t0 = Clock::now();
+    auto region = regions_.Get(request.map_id(), meta->version, box);
+    if (!region.ok()) {
+      if (absl::IsNotFound(region.status())) return MapNotFound(request.map_id());
+      return FromAbsl(region.status());
+    }
+    timings.set_region_load_us(MicrosBetween(t0, Clock::now()));
+    trace.region_cache_hit = region->hit;
+    const mapdb::RegionGraph& graph = *region->region;
+    if (graph.map_version() != meta->version) {
+      if (request.has_map_version()) {
+        return VersionUnavailable(request.map_id(), request.map_version(), graph.map_version());
+      }
+      response.set_map_version(graph.map_version());  // Re-ingested meanwhile: the newer one.
+    }
+
+    // Off the map: no lane near the present position.
+    std::vector<int32_t> targets;
+    for (int32_t track : scene.targets) {
+      const scenes::GridState& now = scene.window.present(scene.window.tracks[track]);
+      const mapdb::Point2 p{now.x, now.y};
+      const std::vector<int32_t> near = graph.Nearest(p, 1);
+      const double d = near.empty() ? INFINITY : graph.DistanceTo(near[0], p);
+      if (d > config_.forecast_policy.max_lane_distance) {
+        late_skips.push_back(
+            {scene.actor_of_track[track], v1::FORECAST_SKIP_REASON_OFF_MAP,
+             near.empty()
+                 ? absl::StrFormat("no lane within %.0f m", config_.forecast_policy.max_lane_distance)
+                 : absl::StrFormat("nearest lane is %.1f m away, more than %.1f m", d,
+                                   config_.forecast_policy.max_lane_distance)});
+      } else {
+        targets.push_back(track);
+      }
+    }
+
+    if (!targets.empty()) {
+      trace.stage = "network";
+      if (RpcError e = Check(ctx, "running the model"); !e.ok()) return e;
+      model::PredictOptions options;
+      options.num_modes = num_modes;
+      auto out = model->engine.Predict(scene.window, graph, targets, options);
+      if (!out.ok()) {
+        return Internal(absl::StrFormat("engine failed: %s", out.status().message()));
+      }
+      prediction = *std::move(out);
+      timings.set_lane_roi_us(Micros(prediction.timings.laneroi_ms));
+      timings.set_features_us(Micros(prediction.timings.features_ms));
+      timings.set_network_us(Micros(prediction.timings.network_ms));
+      timings.set_decode_us(Micros(prediction.timings.decode_ms));
+      trace.context_actors = prediction.context_actors;
+      trace.roi_nodes = prediction.roi_nodes;
+      for (const model::ActorForecast& f : prediction.actors) {
+        const int actor = scene.actor_of_track[f.track_index];
+        if (!f.status.ok()) {
+          late_skips.push_back({actor, v1::FORECAST_SKIP_REASON_NO_LANE_ROI,
+                                absl::StrFormat("no LaneRoI: %s", f.status.message())});
+        } else if (f.roi_nodes < config_.forecast_policy.min_lane_roi_segments) {
+          late_skips.push_back(
+              {actor, v1::FORECAST_SKIP_REASON_NO_LANE_ROI,
+               absl::StrFormat("LaneRoI too small: %d segments, fewer than min_lane_roi_segments %d",
+                               f.roi_nodes, config_.forecast_policy.min_lane_roi_segments)});
+        } else if (static_cast<int>(f.modes.size()) < num_modes) {
+          late_skips.push_back(
+              {actor, v1::FORECAST_SKIP_REASON_NO_LANE_ROI,
+               absl::StrFormat("LaneRoI too small: %d distinct goals for K = %d", f.modes.size(),
+                               num_modes)});
+        } else {
+          bool finite = true;
+          for (const model::ModeForecast& m : f.modes) finite = finite && AllFinite(m);
+          if (!finite) {
+            late_skips.push_back({actor, v1::FORECAST_SKIP_REASON_INTERNAL_ERROR,
+                                  "the network produced non-finite values"});
+          } else {
+            forecast_of[actor] = &f;
+          }
+        }
+      }
+    }
+    trace.stage = "response";
+    if (RpcError e = Check(ctx, "the response was ready"); !e.ok()) return e;
+  }
+  for (const SkipDecision& s : late_skips) skip_of[s.actor] = &s;
+
+  // Response, in request order.
+  for (int i = 0; i < request.actors_size(); ++i) {
+    const v1::Actor& actor = request.actors(i);
+    if (const model::ActorForecast* f = forecast_of[i]; f != nullptr) {
+      v1::ActorForecast* out = response.add_forecasts();
+      out->set_actor_id(actor.id());
+      out->set_actor_type(actor.type());
+      const scenes::GridState& now = scene.window.present(scene.window.tracks[f->track_index]);
+      double start_heading = now.heading.value_or(NAN);
+      double total = 0.0;
+      for (int m = 0; m < num_modes; ++m) total += f->modes[m].probability;
+      for (int m = 0; m < num_modes; ++m) {
+        const model::ModeForecast& mode = f->modes[m];
+        v1::ForecastMode* pm = out->add_modes();
+        pm->set_probability(total > 0 ? mode.probability / total : 1.0 / num_modes);
+        double px = now.x, py = now.y;
+        double heading = start_heading;
+        for (size_t k = 0; k < mode.positions.size(); ++k) {
+          const double x = mode.positions[k].x(), y = mode.positions[k].y();
+          if (std::hypot(x - px, y - py) > 1e-3) heading = std::atan2(y - py, x - px);
+          if (!std::isfinite(heading)) {
+            // Not moving and no heading known yet: take the first motion.
+            for (size_t j = k; j < mode.positions.size(); ++j) {
+              const double dx = mode.positions[j].x() - now.x, dy = mode.positions[j].y() - now.y;
+              if (std::hypot(dx, dy) > 1e-3) {
+                heading = std::atan2(dy, dx);
+                break;
+              }
+            }
+            if (!std::isfinite(heading)) heading = 0.0;
+          }
+          v1::Waypoint* w = pm->add_waypoints();
+          w->set_t(std::round((k + 1) * mc.dt * 1e6) / 1e6);
+          w->set_x(x);
+          w->set_y(y);
+          w->set_heading(NormaliseAngle(heading));
+          px = x;
+          py = y;
+        }
+      }
+      // Sorted by decreasing probability (the engine returns best first;
+      // keep that order but make it exact after renormalisation).
+      std::stable_sort(out->mutable_modes()->begin(), out->mutable_modes()->end(),
+                       [](const v1::ForecastMode& a, const v1::ForecastMode& b) {
+                         return a.probability() > b.probability();
+                       });
+      ++trace.forecasts;
+    } else {
+      const SkipDecision* s = skip_of[i];
+      v1::SkippedActor* out = response.add_skipped_actors();
+      out->set_actor_id(actor.id());
+      if (s != nullptr) {
+        out->set_reason(s->reason);
+        out->set_message(s->message);
+      } else {
+        out->set_reason(v1::FORECAST_SKIP_REASON_INTERNAL_ERROR);
+        out->set_message("actor was neither forecast nor skipped (server bug)");
+      }
+      ++trace.skipped;
+    }
+  }
+  timings.set_total_us(MicrosBetween(ctx.received, Clock::now()));
+  return RpcError{};
+}
+
+}  // namespace lanercnn::server

@@ -1,0 +1,241 @@
+#include "lanercnn/server/validation.h"
+
+#include <cmath>
+#include <unordered_map>
+
+#include "absl/strings/str_format.h"
+#include "lanercnn/mapdb/map_store.h"
+
+namespace lanercnn::server {
+namespace {
+
+bool ValidUtf8(std::string_view s) {
+  size_t i = 0;
+  while (i < s.size()) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    int extra = 0;
+    uint32_t cp = 0;
+    if (c < 0x80) {
+      ++i;
+      continue;
+    } else if ((c & 0xE0) == 0xC0) {
+      extra = 1;
+      cp = c & 0x1F;
+    } else if ((c & 0xF0) == 0xE0) {
+      extra = 2;
+      cp = c & 0x0F;
+    } else if ((c & 0xF8) == 0xF0) {
+      extra = 3;
+      cp = c & 0x07;
+    } else {
+      return false;
+    }
+    if (i + extra >= s.size()) return false;
+    for (int k = 1; k <= extra; ++k) {
+      const auto d = static_cast<unsigned char>(s[i + k]);
+      if ((d & 0xC0) != 0x80) return false;
+      cp = (cp << 6) | (d & 0x3F);
+    }
+    if ((extra == 1 && cp < 0x80) || (extra == 2 && cp < 0x800) || (extra == 3 && cp < 0x10000) ||
+        cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF)) {
+      return false;
+    }
+    i += extra + 1;
+  }
+  return true;
+}
+
+std::string Describe(double v) {
+  if (std::isnan(v)) return "NaN";
+  if (std::isinf(v)) return v > 0 ? "+inf" : "-inf";
+  return absl::StrFormat("%g", v);
+}
+
+}  // namespace
+
+bool IsValidRequestId(std::string_view id) {
+  if (id.size() > 128) return false;
+  for (char c : id) {
+    if (c < 0x20 || c > 0x7e) return false;
+  }
+  return true;
+}
+
+bool IsValidActorId(std::string_view id) {
+  return !id.empty() && id.size() <= 64 && ValidUtf8(id);
+}
+
+std::string ActorLabel(const v1::Actor& actor, int index) {
+  if (IsValidActorId(actor.id())) return absl::StrFormat("actor '%s'", actor.id());
+  return absl::StrFormat("actor #%d", index);
+}
+
+RpcError ValidatePredictRequest(const v1::PredictRequest& r, const ServerLimits& limits,
+                                int max_modes) {
+  // Limits first: they bound the work the other checks do.
+  if (r.actors_size() > limits.max_actors_per_request) {
+    return LimitExceeded("max_actors_per_request", limits.max_actors_per_request, r.actors_size(),
+                         "actors",
+                         absl::StrFormat("%d actors, at most %d allowed", r.actors_size(),
+                                         limits.max_actors_per_request));
+  }
+  for (int i = 0; i < r.actors_size(); ++i) {
+    const v1::Actor& a = r.actors(i);
+    if (a.states_size() > limits.max_states_per_actor) {
+      return LimitExceeded("max_states_per_actor", limits.max_states_per_actor, a.states_size(),
+                           absl::StrFormat("actors[%d].states", i),
+                           absl::StrFormat("%s: %d states, at most %d allowed", ActorLabel(a, i),
+                                           a.states_size(), limits.max_states_per_actor));
+    }
+  }
+
+  RpcError e;
+  auto add = [&e](std::string field, std::string description) {
+    e.AddViolation(std::move(field), std::move(description));
+  };
+  if (absl::Status s = mapdb::ValidateMapId(r.map_id()); !s.ok()) {
+    add("map_id", std::string(s.message()));
+  }
+  if (r.has_map_version() && r.map_version() < 1) {
+    add("map_version", absl::StrFormat("must be >= 1 when set, got %d", r.map_version()));
+  }
+  if (r.num_modes() < 0 || r.num_modes() > max_modes) {
+    add("num_modes", absl::StrFormat("must be 0 (server default) or 1 to %d, got %d", max_modes,
+                                     r.num_modes()));
+  }
+  if (!IsValidRequestId(r.request_id())) {
+    add("request_id", "must be at most 128 printable ASCII characters");
+  }
+  if (r.has_timeout_ms() && r.timeout_ms() < 1) add("timeout_ms", "must be >= 1 when set");
+
+  // Reference time: the request's, else the latest state.
+  bool any_state = false;
+  int64_t latest = INT64_MIN;
+  for (const v1::Actor& a : r.actors()) {
+    for (const v1::ActorState& s : a.states()) {
+      any_state = true;
+      latest = std::max(latest, s.timestamp_us());
+    }
+  }
+  const bool has_ref = r.has_reference_time_us();
+  const int64_t ref = has_ref ? r.reference_time_us() : latest;
+
+  std::unordered_map<std::string, int> first_of_id;
+  for (int i = 0; i < r.actors_size(); ++i) {
+    const v1::Actor& a = r.actors(i);
+    const std::string who = ActorLabel(a, i);
+    const std::string path = absl::StrFormat("actors[%d]", i);
+    if (!IsValidActorId(a.id())) {
+      add(path + ".id", absl::StrFormat("%s: id must be 1 to 64 bytes of UTF-8", who));
+    } else {
+      const auto [it, inserted] = first_of_id.emplace(a.id(), i);
+      if (!inserted) {
+        add(path + ".id",
+            absl::StrFormat("%s: duplicate actor id (also actors[%d])", who, it->second));
+      }
+    }
+    if (a.type() == v1::ACTOR_TYPE_UNSPECIFIED || !v1::ActorType_IsValid(a.type())) {
+      add(path + ".type",
+          absl::StrFormat("%s: type must be set (ACTOR_TYPE_UNKNOWN when not known), got %d", who,
+                          static_cast<int>(a.type())));
+    }
+    if (a.has_length() && !(std::isfinite(a.length()) && a.length() > 0)) {
+      add(path + ".length",
+          absl::StrFormat("%s: length must be finite and > 0, got %s", who, Describe(a.length())));
+    }
+    if (a.has_width() && !(std::isfinite(a.width()) && a.width() > 0)) {
+      add(path + ".width",
+          absl::StrFormat("%s: width must be finite and > 0, got %s", who, Describe(a.width())));
+    }
+    if (a.states_size() == 0) {
+      add(path + ".states", absl::StrFormat("%s: has no states (at least 1 is required)", who));
+    }
+    for (int k = 0; k < a.states_size(); ++k) {
+      const v1::ActorState& s = a.states(k);
+      const std::string sp = absl::StrFormat("%s.states[%d]", path, k);
+      if (!std::isfinite(s.x())) add(sp + ".x", absl::StrFormat("%s: x is %s", who, Describe(s.x())));
+      if (!std::isfinite(s.y())) add(sp + ".y", absl::StrFormat("%s: y is %s", who, Describe(s.y())));
+      if (s.has_heading() && !std::isfinite(s.heading())) {
+        add(sp + ".heading", absl::StrFormat("%s: heading is %s", who, Describe(s.heading())));
+      }
+      if (s.has_vx() != s.has_vy()) {
+        add(sp + (s.has_vx() ? ".vy" : ".vx"),
+            absl::StrFormat("%s: vx and vy must be set together", who));
+      }
+      if (s.has_vx() && !std::isfinite(s.vx())) {
+        add(sp + ".vx", absl::StrFormat("%s: vx is %s", who, Describe(s.vx())));
+      }
+      if (s.has_vy() && !std::isfinite(s.vy())) {
+        add(sp + ".vy", absl::StrFormat("%s: vy is %s", who, Describe(s.vy())));
+      }
+      if (k > 0) {
+        const int64_t prev = a.states(k - 1).timestamp_us();
+        if (s.timestamp_us() == prev) {
+          add(sp + ".timestamp_us",
+              absl::StrFormat("%s: timestamp %d repeats the previous state's", who, s.timestamp_us()));
+        } else if (s.timestamp_us() < prev) {
+          add(sp + ".timestamp_us",
+              absl::StrFormat("%s: timestamp %d is before the previous state's %d (states must be "
+                              "sorted by increasing time)", who, s.timestamp_us(), prev));
+        }
+      }
+      if (has_ref && any_state && s.timestamp_us() > ref) {
+        add(sp + ".timestamp_us",
+            absl::StrFormat("%s: timestamp %d is after reference_time_us %d", who, s.timestamp_us(),
+                            ref));
+      }
+    }
+  }
+  std::unordered_map<std::string, int> target_seen;
+  for (int i = 0; i < r.target_actor_ids_size(); ++i) {
+    const std::string& id = r.target_actor_ids(i);
+    const std::string path = absl::StrFormat("target_actor_ids[%d]", i);
+    if (first_of_id.find(id) == first_of_id.end()) {
+      add(path, absl::StrFormat("actor '%s': names no actor of the request", id));
+    } else if (const auto [it, inserted] = target_seen.emplace(id, i); !inserted) {
+      add(path, absl::StrFormat("actor '%s': listed twice (also target_actor_ids[%d])", id,
+                                it->second));
+    }
+  }
+  if (e.violations.empty()) return RpcError{};
+  RpcError out = InvalidArgument(std::move(e.violations));
+  out.omitted_violations = e.omitted_violations;
+  if (out.omitted_violations > 0) {
+    out.message += absl::StrFormat(" (%d more not listed)", out.omitted_violations);
+  }
+  // The first actor named, for ErrorInfo.metadata.
+  const std::string& first = out.violations.front().description;
+  if (first.rfind("actor '", 0) == 0) {
+    const size_t end = first.find("':");
+    if (end != std::string::npos) out.metadata["actor_id"] = first.substr(7, end - 7);
+  }
+  return out;
+}
+
+RpcError CheckMapDistance(const v1::PredictRequest& r, const mapdb::Box2& b, double max_distance) {
+  RpcError e;
+  for (int i = 0; i < r.actors_size(); ++i) {
+    const v1::Actor& a = r.actors(i);
+    for (int k = 0; k < a.states_size(); ++k) {
+      const v1::ActorState& s = a.states(k);
+      const double dx = std::max({b.min_x - s.x(), 0.0, s.x() - b.max_x});
+      const double dy = std::max({b.min_y - s.y(), 0.0, s.y() - b.max_y});
+      const double d = std::hypot(dx, dy);
+      if (d > max_distance) {
+        e.AddViolation(
+            absl::StrFormat("actors[%d].states[%d].x", i, k),
+            absl::StrFormat("%s: position (%.1f, %.1f) is %.0f m outside the map's bounds "
+                            "[%.1f, %.1f] - [%.1f, %.1f] (limit %.0f m): wrong map or frame?",
+                            ActorLabel(a, i), s.x(), s.y(), d, b.min_x, b.min_y, b.max_x, b.max_y,
+                            max_distance));
+        break;  // One violation per actor is enough.
+      }
+    }
+  }
+  if (e.violations.empty()) return RpcError{};
+  RpcError out = InvalidArgument(std::move(e.violations));
+  out.omitted_violations = e.omitted_violations;
+  return out;
+}
+
+}  // namespace lanercnn::server

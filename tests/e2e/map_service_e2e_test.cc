@@ -1,0 +1,244 @@
+// End to end: MapService through the client library — ingest (plain and
+// gzip), list, info, lanes with paging, delete with expected versions, bad
+// uploads, bearer-token auth and read-only replicas.
+#include <zlib.h>
+
+#include <fstream>
+
+#include "e2e/e2e_support.h"
+
+namespace lanercnn::testing {
+namespace {
+
+std::string ReadAll(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::string Gzip(const std::string& bytes) {
+  z_stream zs{};
+  deflateInit2(&zs, Z_DEFAULT_COMPRESSION, Z_DEFLATED, 16 + MAX_WBITS, 8, Z_DEFAULT_STRATEGY);
+  std::string out(deflateBound(&zs, bytes.size()), '\0');
+  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(bytes.data()));
+  zs.avail_in = static_cast<uInt>(bytes.size());
+  zs.next_out = reinterpret_cast<Bytef*>(out.data());
+  zs.avail_out = static_cast<uInt>(out.size());
+  deflate(&zs, Z_FINISH);
+  out.resize(zs.total_out);
+  deflateEnd(&zs);
+  return out;
+}
+
+v1::IngestMapHeader Header(const std::string& map_id, const std::string& file_name) {
+  v1::IngestMapHeader h;
+  h.set_map_id(map_id);
+  h.set_file_name(file_name);
+  return h;
+}
+
+TEST(MapServiceE2E, IngestListInfoLanesDelete) {
+  const auto dir = MakeTempDir("maps_e2e");
+  auto ts = StartTestServer(TestConfig(dir), dir);
+  ASSERT_NE(ts, nullptr);
+  client::Client& c = *ts->client;
+
+  auto first = c.IngestMapFile(DemoMapPath());
+  ASSERT_TRUE(first.ok()) << first.error.ToString();
+  EXPECT_EQ(first.value.map_id(), "demo_intersection");
+  EXPECT_EQ(first.value.version(), 1);
+  EXPECT_EQ(first.value.previous_version(), 0);
+  EXPECT_EQ(first.value.format(), v1::MAP_FORMAT_LANELET2_OSM);
+  EXPECT_EQ(first.value.lane_count(), 20);
+  EXPECT_EQ(first.value.segment_count(), 684);
+  EXPECT_EQ(first.value.sha256().size(), 64u);
+  EXPECT_GT(first.value.map().stats().total_lane_length(), 600.0);
+
+  // The same file gzip-compressed under another id.
+  const std::string gz = Gzip(ReadAll(DemoMapPath()));
+  auto second = c.IngestMap(Header("demo_gz", "demo_intersection.osm.gz"), gz);
+  ASSERT_TRUE(second.ok()) << second.error.ToString();
+  EXPECT_EQ(second.value.lane_count(), 20);
+  EXPECT_EQ(second.value.uploaded_bytes(), static_cast<int64_t>(gz.size()));
+
+  auto list = c.ListMaps(1);
+  ASSERT_TRUE(list.ok()) << list.error.ToString();
+  ASSERT_EQ(list.value.maps_size(), 1);
+  EXPECT_EQ(list.value.maps(0).map_id(), "demo_gz");  // Byte order: '_g' < '_i'.
+  ASSERT_FALSE(list.value.next_page_token().empty());
+  auto page2 = c.ListMaps(1, list.value.next_page_token());
+  ASSERT_TRUE(page2.ok());
+  ASSERT_EQ(page2.value.maps_size(), 1);
+  EXPECT_EQ(page2.value.maps(0).map_id(), "demo_intersection");
+  EXPECT_TRUE(page2.value.next_page_token().empty());
+  EXPECT_EQ(c.ListMaps(0, "garbage").error.code, grpc::StatusCode::INVALID_ARGUMENT);
+
+  auto info = c.GetMap("demo_intersection");
+  ASSERT_TRUE(info.ok());
+  EXPECT_EQ(info.value.frame().kind(), v1::MAP_FRAME_KIND_UTM);
+  EXPECT_EQ(info.value.frame().utm_zone(), 32);
+  EXPECT_NEAR(info.value.bounds().min_x(), -70.0, 0.5);
+  EXPECT_TRUE(info.value.has_ingest_time());
+  EXPECT_EQ(c.GetMap("nope").error.code, grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(c.GetMap("bad id!").error.code, grpc::StatusCode::INVALID_ARGUMENT);
+
+  // Lanes near the intersection centre, nearest first, and a paged box.
+  v1::QueryLanesRequest q;
+  q.set_map_id("demo_intersection");
+  q.mutable_circle()->mutable_center()->set_x(-40);
+  q.mutable_circle()->mutable_center()->set_y(-1.5);
+  q.mutable_circle()->set_radius(2.0);
+  auto near = c.QueryLanes(q);
+  ASSERT_TRUE(near.ok()) << near.error.ToString();
+  ASSERT_GE(near.value.lanes_size(), 1);
+  EXPECT_LT(near.value.lanes(0).distance(), 0.5);
+  EXPECT_GE(near.value.lanes(0).centerline_size(), 2);
+  for (int i = 1; i < near.value.lanes_size(); ++i) {
+    EXPECT_GE(near.value.lanes(i).distance(), near.value.lanes(i - 1).distance());
+  }
+  v1::QueryLanesRequest box;
+  box.set_map_id("demo_intersection");
+  box.mutable_bbox()->set_min_x(-100);
+  box.mutable_bbox()->set_min_y(-100);
+  box.mutable_bbox()->set_max_x(100);
+  box.mutable_bbox()->set_max_y(100);
+  box.set_max_results(7);
+  auto all = c.QueryAllLanes(box);
+  ASSERT_TRUE(all.ok()) << all.error.ToString();
+  EXPECT_EQ(all.value.size(), 20u);
+  int successors = 0;
+  for (const auto& l : all.value) successors += l.successors_size();
+  EXPECT_GT(successors, 0);
+  auto page = c.QueryLanes(box);
+  ASSERT_TRUE(page.ok());
+  v1::QueryLanesRequest other = box;
+  other.set_page_token(page.value.next_page_token());
+  other.mutable_bbox()->set_max_x(50);
+  EXPECT_EQ(c.QueryLanes(other).error.reason(), "ERROR_REASON_INVALID_PAGE_TOKEN");
+  v1::QueryLanesRequest huge = q;
+  huge.mutable_circle()->set_radius(5000);
+  EXPECT_EQ(c.QueryLanes(huge).error.code, grpc::StatusCode::RESOURCE_EXHAUSTED);
+  v1::QueryLanesRequest none;
+  none.set_map_id("demo_intersection");
+  EXPECT_EQ(c.QueryLanes(none).error.code, grpc::StatusCode::INVALID_ARGUMENT);
+
+  // A page token dies with its map version.
+  ASSERT_TRUE(c.IngestMapFile(DemoMapPath()).ok());
+  v1::QueryLanesRequest stale = box;
+  stale.set_page_token(page.value.next_page_token());
+  auto s = c.QueryLanes(stale);
+  EXPECT_EQ(s.error.code, grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_EQ(s.error.reason(), "ERROR_REASON_MAP_VERSION_UNAVAILABLE");
+
+  // Optimistic concurrency.
+  auto conflict = c.DeleteMap("demo_intersection", 1);
+  EXPECT_EQ(conflict.error.code, grpc::StatusCode::ABORTED);
+  EXPECT_EQ(conflict.error.reason(), "ERROR_REASON_VERSION_CONFLICT");
+  v1::IngestMapHeader must_be_new = Header("demo_intersection", "demo_intersection.osm");
+  must_be_new.set_expected_version(0);
+  EXPECT_EQ(c.IngestMap(must_be_new, ReadAll(DemoMapPath())).error.code,
+            grpc::StatusCode::ABORTED);
+  auto deleted = c.DeleteMap("demo_intersection", 2);
+  ASSERT_TRUE(deleted.ok()) << deleted.error.ToString();
+  EXPECT_EQ(deleted.value.deleted_version(), 2);
+  EXPECT_EQ(c.GetMap("demo_intersection").error.code, grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(c.DeleteMap("demo_intersection").error.code, grpc::StatusCode::NOT_FOUND);
+  // Versions never repeat, even across a delete.
+  auto again = c.IngestMapFile(DemoMapPath());
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(again.value.version(), 3);
+}
+
+TEST(MapServiceE2E, BadUploadsAreRefusedAndLeaveTheStoreAlone) {
+  const auto dir = MakeTempDir("maps_bad_e2e");
+  server::ServerConfig config = TestConfig(dir);
+  config.limits.max_map_bytes = 64 << 10;
+  auto ts = StartTestServer(config, dir);
+  ASSERT_NE(ts, nullptr);
+  client::Client& c = *ts->client;
+  const std::string osm = ReadAll(DemoMapPath());
+
+  auto bad_id = c.IngestMap(Header("-bad", "x.osm"), osm);
+  EXPECT_EQ(bad_id.error.code, grpc::StatusCode::INVALID_ARGUMENT);
+  ASSERT_FALSE(bad_id.error.field_violations().empty());
+  EXPECT_EQ(bad_id.error.field_violations()[0].field(), "header.map_id");
+
+  v1::IngestMapHeader wrong_sha = Header("m", "m.osm");
+  wrong_sha.set_sha256(std::string(64, '0'));
+  auto sha = c.IngestMap(wrong_sha, osm);
+  EXPECT_EQ(sha.error.code, grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(sha.error.reason(), "ERROR_REASON_UPLOAD_MISMATCH");
+
+  v1::IngestMapHeader wrong_size = Header("m", "m.osm");
+  wrong_size.set_total_size(static_cast<int64_t>(osm.size()) + 1);
+  EXPECT_EQ(c.IngestMap(wrong_size, osm).error.reason(), "ERROR_REASON_UPLOAD_MISMATCH");
+
+  const std::string broken = osm.substr(0, osm.size() / 2);
+  auto parse = c.IngestMap(Header("m", "m.osm"), broken);
+  EXPECT_EQ(parse.error.code, grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(parse.error.reason(), "ERROR_REASON_MAP_PARSE_ERROR");
+
+  auto unknown = c.IngestMap(Header("m", "m.txt"), "hello, this is not a map");
+  EXPECT_EQ(unknown.error.code, grpc::StatusCode::INVALID_ARGUMENT);
+  ASSERT_FALSE(unknown.error.field_violations().empty());
+  EXPECT_EQ(unknown.error.field_violations()[0].field(), "header.format");
+
+  std::string big(100 << 10, ' ');
+  auto over = c.IngestMap(Header("m", "m.osm"), big);
+  EXPECT_EQ(over.error.code, grpc::StatusCode::RESOURCE_EXHAUSTED);
+  ASSERT_TRUE(over.error.quota_failure().has_value());
+  EXPECT_EQ(over.error.quota_failure()->violations(0).subject(), "max_map_bytes");
+
+  // A gzip bomb: small upload, large after inflating.
+  auto bomb = c.IngestMap(Header("m", "m.osm.gz"), Gzip(std::string(1 << 20, ' ')));
+  EXPECT_EQ(bomb.error.code, grpc::StatusCode::RESOURCE_EXHAUSTED);
+
+  auto list = c.ListAllMaps();
+  ASSERT_TRUE(list.ok());
+  EXPECT_TRUE(list.value.empty());
+}
+
+TEST(MapServiceE2E, WritesNeedTheBearerTokenAndReadOnlyRefusesThem) {
+  const auto dir = MakeTempDir("auth_e2e");
+  server::ServerConfig config = TestConfig(dir);
+  config.auth_token = "s3cret-token";
+  auto ts = StartTestServer(config, dir);
+  ASSERT_NE(ts, nullptr);
+  client::Client anonymous(ts->ClientOptionsFor(""));
+  client::Client wrong(ts->ClientOptionsFor("not-the-token"));
+  client::Client right(ts->ClientOptionsFor("s3cret-token"));
+
+  auto a = anonymous.IngestMapFile(DemoMapPath());
+  EXPECT_EQ(a.error.code, grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(a.error.reason(), "ERROR_REASON_AUTH_REQUIRED");
+  EXPECT_EQ(wrong.IngestMapFile(DemoMapPath()).error.code, grpc::StatusCode::UNAUTHENTICATED);
+  ASSERT_TRUE(right.IngestMapFile(DemoMapPath()).ok());
+  // Reads need no token.
+  EXPECT_TRUE(anonymous.GetMap("demo_intersection").ok());
+  EXPECT_TRUE(anonymous.Predict(DemoRequest()).ok());
+  EXPECT_EQ(wrong.DeleteMap("demo_intersection").error.code, grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(anonymous.ReloadModel().error.code, grpc::StatusCode::UNAUTHENTICATED);
+  auto status = anonymous.GetServerStatus();
+  ASSERT_TRUE(status.ok());
+  EXPECT_TRUE(status.value.auth_required_for_writes());
+  EXPECT_FALSE(status.value.read_only());
+  ts.reset();
+
+  // The same store served read-only: every write is PERMISSION_DENIED.
+  server::ServerConfig ro = TestConfig(dir);
+  ro.read_only = true;
+  ro.auth_token = "s3cret-token";
+  auto replica = StartTestServer(ro, dir);
+  ASSERT_NE(replica, nullptr);
+  client::Client admin(replica->ClientOptionsFor("s3cret-token"));
+  auto denied = admin.IngestMapFile(DemoMapPath());
+  EXPECT_EQ(denied.error.code, grpc::StatusCode::PERMISSION_DENIED);
+  EXPECT_EQ(denied.error.reason(), "ERROR_REASON_READ_ONLY");
+  EXPECT_EQ(admin.DeleteMap("demo_intersection").error.code, grpc::StatusCode::PERMISSION_DENIED);
+  EXPECT_TRUE(admin.Predict(DemoRequest()).ok());
+  EXPECT_TRUE(admin.GetServerStatus().value.read_only());
+}
+
+}  // namespace
+}  // namespace lanercnn::testing

@@ -1,0 +1,48 @@
+// WriteAuthorizer: read-only beats everything; without a token anyone may
+// write; with one, a missing, malformed or wrong token is UNAUTHENTICATED.
+#include "lanercnn/server/auth.h"
+
+#include "gtest/gtest.h"
+
+namespace lanercnn::server {
+namespace {
+
+TEST(Auth, NoTokenMeansOpenWrites) {
+  const WriteAuthorizer a("", false);
+  EXPECT_TRUE(a.CheckHeader("", false).ok());
+  EXPECT_FALSE(a.token_required());
+}
+
+TEST(Auth, TokenRules) {
+  const WriteAuthorizer a("tok", false);
+  EXPECT_EQ(a.CheckHeader("", false).code, grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(a.CheckHeader("", false).reason, v1::ERROR_REASON_AUTH_REQUIRED);
+  EXPECT_EQ(a.CheckHeader("tok", true).code, grpc::StatusCode::UNAUTHENTICATED);  // No scheme.
+  EXPECT_EQ(a.CheckHeader("Basic tok", true).code, grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(a.CheckHeader("Bearer toke", true).code, grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(a.CheckHeader("Bearer to", true).code, grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_TRUE(a.CheckHeader("Bearer tok", true).ok());
+  EXPECT_TRUE(a.CheckHeader("bearer  tok ", true).ok());
+  std::multimap<grpc::string_ref, grpc::string_ref> md;
+  EXPECT_FALSE(a.Check(md).ok());
+  md.emplace("authorization", "Bearer tok");
+  EXPECT_TRUE(a.Check(md).ok());
+}
+
+TEST(Auth, ReadOnlyRefusesWhateverTheToken) {
+  const WriteAuthorizer a("tok", true);
+  EXPECT_EQ(a.CheckHeader("Bearer tok", true).code, grpc::StatusCode::PERMISSION_DENIED);
+  EXPECT_EQ(a.CheckHeader("Bearer tok", true).reason, v1::ERROR_REASON_READ_ONLY);
+  EXPECT_EQ(WriteAuthorizer("", true).CheckHeader("", false).code,
+            grpc::StatusCode::PERMISSION_DENIED);
+}
+
+TEST(Auth, ConstantTimeEquals) {
+  EXPECT_TRUE(ConstantTimeEquals("abc", "abc"));
+  EXPECT_FALSE(ConstantTimeEquals("abc", "abd"));
+  EXPECT_FALSE(ConstantTimeEquals("abc", "abcd"));
+  EXPECT_TRUE(ConstantTimeEquals("", ""));
+}
+
+}  // namespace
+}  // namespace lanercnn::server

@@ -1,0 +1,126 @@
+// ServerConfig: defaults are valid, JSON keys (nested too) apply, unknown
+// keys and wrong types are named, ranges are checked, thread planning.
+#include "lanercnn/server/config.h"
+
+#include <fstream>
+
+#include "gtest/gtest.h"
+#include "test_support.h"
+
+namespace lanercnn::server {
+namespace {
+
+TEST(Config, DefaultsAreValidAndLoopbackOnly) {
+  ServerConfig c;
+  EXPECT_TRUE(ValidateConfig(c).ok());
+  EXPECT_EQ(c.listen, "127.0.0.1:50051");
+  EXPECT_EQ(c.weights, "models/lanercnn_interaction.safetensors");
+  EXPECT_EQ(c.limits.max_actors_per_request, 512);
+  EXPECT_EQ(c.limits.max_receive_message_bytes, 8 << 20);
+}
+
+TEST(Config, JsonKeysApplyNestedAndFlat) {
+  ServerConfig c;
+  ASSERT_TRUE(ParseConfigJson(R"({
+    "listen": "0.0.0.0:6000", "store": "/data/maps.db", "workers": 3, "read_only": true,
+    "limits": {"max_actors_per_request": 64, "max_query_radius": 500.5},
+    "forecast_policy": {"forecast_actor_types": ["vehicle", "ACTOR_TYPE_CYCLIST"],
+                        "skip_stationary": true},
+    "tls": {"cert_file": "c.pem", "key_file": "k.pem"}
+  })", c).ok());
+  EXPECT_EQ(c.listen, "0.0.0.0:6000");
+  EXPECT_EQ(c.store, "/data/maps.db");
+  EXPECT_EQ(c.workers, 3);
+  EXPECT_TRUE(c.read_only);
+  EXPECT_EQ(c.limits.max_actors_per_request, 64);
+  EXPECT_DOUBLE_EQ(c.limits.max_query_radius, 500.5);
+  EXPECT_EQ(c.limits.max_states_per_actor, 100);  // Untouched.
+  ASSERT_EQ(c.forecast_policy.forecast_actor_types.size(), 2u);
+  EXPECT_EQ(c.forecast_policy.forecast_actor_types[1], v1::ACTOR_TYPE_CYCLIST);
+  EXPECT_TRUE(c.forecast_policy.skip_stationary);
+  EXPECT_EQ(c.tls.key_file, "k.pem");
+  EXPECT_TRUE(ValidateConfig(c).ok());
+}
+
+TEST(Config, MistakesAreNamed) {
+  ServerConfig c;
+  auto message = [&](const char* json) {
+    return std::string(ParseConfigJson(json, c).message());
+  };
+  EXPECT_NE(message(R"({"wokers": 2})").find("wokers: unknown key"), std::string::npos);
+  EXPECT_NE(message(R"({"limits": {"max_actors": 2}})").find("limits.max_actors"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"workers": "two"})").find("workers: expected an integer"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"auth_token": "x"})").find("auth_token_file"), std::string::npos);
+  EXPECT_NE(message(R"({"forecast_policy": {"forecast_actor_types": ["tank"]}})").find("tank"),
+            std::string::npos);
+  EXPECT_FALSE(ParseConfigJson("{not json", c).ok());
+  EXPECT_FALSE(ParseConfigJson("[]", c).ok());
+}
+
+TEST(Config, RangesAreChecked) {
+  auto invalid = [](auto mutate) {
+    ServerConfig c;
+    mutate(c);
+    return std::string(ValidateConfig(c).message());
+  };
+  EXPECT_NE(invalid([](ServerConfig& c) { c.listen = "nowhere"; }).find("listen"), std::string::npos);
+  EXPECT_NE(invalid([](ServerConfig& c) { c.limits.default_num_modes = 7; }).find("default_num_modes"),
+            std::string::npos);
+  EXPECT_NE(invalid([](ServerConfig& c) { c.tls.cert_file = "c"; }).find("tls.key_file"),
+            std::string::npos);
+  EXPECT_NE(invalid([](ServerConfig& c) { c.log_format = "xml"; }).find("log_format"),
+            std::string::npos);
+  EXPECT_NE(invalid([](ServerConfig& c) { c.limits.max_pending_stream_ticks = 0; })
+                .find("max_pending_stream_ticks"),
+            std::string::npos);
+}
+
+TEST(Config, FileAndTokenFile) {
+  const auto dir = testing::MakeTempDir("config_test");
+  {
+    std::ofstream f(dir / "server.json");
+    f << R"({"store": "x.db", "auth_token_file": ")" << (dir / "token").string() << "\"}";
+    std::ofstream t(dir / "token");
+    t << "  abc123 \n";
+  }
+  ServerConfig c;
+  ASSERT_TRUE(LoadConfigFile((dir / "server.json").string(), c).ok());
+  EXPECT_EQ(c.store, "x.db");
+  ASSERT_TRUE(ResolveAuthToken(c).ok());
+  EXPECT_EQ(c.auth_token, "abc123");
+  EXPECT_TRUE(absl::IsNotFound(LoadConfigFile((dir / "missing.json").string(), c)));
+  c.auth_token_file = (dir / "missing").string();
+  EXPECT_FALSE(ResolveAuthToken(c).ok());
+}
+
+TEST(Config, ThreadPlanDividesTheCores) {
+  ServerConfig c;
+  EXPECT_EQ(PlanThreads(c, 16).workers, 16);
+  EXPECT_EQ(PlanThreads(c, 16).engine_threads, 1);
+  c.workers = 4;
+  EXPECT_EQ(PlanThreads(c, 16).engine_threads, 4);
+  c.workers = 32;
+  EXPECT_EQ(PlanThreads(c, 16).engine_threads, 1);
+  c.engine_threads = 3;
+  EXPECT_EQ(PlanThreads(c, 16).engine_threads, 3);
+  EXPECT_EQ(PlanThreads(ServerConfig{}, 0).workers, 1);
+}
+
+TEST(Config, ProtoViewsMatch) {
+  ServerConfig c;
+  const v1::ServerLimits l = ToProto(c.limits);
+  EXPECT_EQ(l.max_queue_depth(), 64);
+  EXPECT_EQ(l.max_map_bytes(), int64_t{512} << 20);
+  const v1::ForecastPolicy p = ToProto(c.forecast_policy);
+  EXPECT_EQ(p.forecast_actor_types_size(), 3);
+  EXPECT_EQ(p.max_state_age_ms(), 150);
+  v1::ActorType t;
+  EXPECT_TRUE(ParseActorType("Truck", t).ok());
+  EXPECT_EQ(t, v1::ACTOR_TYPE_TRUCK);
+  EXPECT_FALSE(ParseActorType("unspecified", t).ok());
+}
+
+}  // namespace
+}  // namespace lanercnn::server

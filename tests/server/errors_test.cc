@@ -1,0 +1,78 @@
+// RpcError: the google.rpc.Status it becomes carries ErrorInfo (reason and
+// domain) always, and BadRequest / QuotaFailure / ResourceInfo / RetryInfo
+// where the error has them; the grpc::Status has it in its details.
+#include "lanercnn/server/errors.h"
+
+#include "google/rpc/error_details.pb.h"
+#include "gtest/gtest.h"
+
+namespace lanercnn::server {
+namespace {
+
+template <typename T>
+bool Unpack(const google::rpc::Status& s, T& out) {
+  for (const auto& any : s.details()) {
+    if (any.Is<T>()) return any.UnpackTo(&out);
+  }
+  return false;
+}
+
+TEST(Errors, InvalidArgumentCarriesBadRequestAndErrorInfo) {
+  const RpcError e = InvalidArgument({{"actors[3].states[7].x", "actor 'veh-17': x is NaN"},
+                                      {"num_modes", "got 9"}});
+  EXPECT_EQ(e.code, grpc::StatusCode::INVALID_ARGUMENT);
+  const google::rpc::Status s = e.ToRpcStatus();
+  EXPECT_EQ(s.code(), 3);
+  google::rpc::BadRequest bad;
+  ASSERT_TRUE(Unpack(s, bad));
+  ASSERT_EQ(bad.field_violations_size(), 2);
+  EXPECT_EQ(bad.field_violations(0).field(), "actors[3].states[7].x");
+  google::rpc::ErrorInfo info;
+  ASSERT_TRUE(Unpack(s, info));
+  EXPECT_EQ(info.reason(), "ERROR_REASON_INVALID_FIELD");
+  EXPECT_EQ(info.domain(), "lanercnn.v1");
+  EXPECT_NE(e.message.find("2 invalid fields"), std::string::npos);
+
+  const grpc::Status g = e.ToGrpcStatus();
+  EXPECT_EQ(g.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  google::rpc::Status parsed;
+  ASSERT_TRUE(parsed.ParseFromString(g.error_details()));
+  EXPECT_EQ(parsed.details_size(), s.details_size());
+}
+
+TEST(Errors, EachKindHasItsDetails) {
+  google::rpc::QuotaFailure quota;
+  EXPECT_TRUE(Unpack(LimitExceeded("max_actors_per_request", 512, 600, "actors", "600 actors")
+                         .ToRpcStatus(),
+                     quota));
+  EXPECT_EQ(quota.violations(0).subject(), "max_actors_per_request");
+  google::rpc::ResourceInfo resource;
+  EXPECT_TRUE(Unpack(MapNotFound("x").ToRpcStatus(), resource));
+  EXPECT_EQ(resource.resource_name(), "x");
+  google::rpc::RetryInfo retry;
+  EXPECT_TRUE(Unpack(QueueFull(64).ToRpcStatus(), retry));
+  EXPECT_TRUE(Unpack(Unavailable(v1::ERROR_REASON_DRAINING, "bye", 0.5).ToRpcStatus(), retry));
+  EXPECT_EQ(retry.retry_delay().nanos(), 500000000);
+  google::rpc::ErrorInfo info;
+  ASSERT_TRUE(Unpack(DeadlineExceeded("running the model").ToRpcStatus(), info));
+  EXPECT_EQ(info.metadata().at("stage"), "running the model");
+  EXPECT_TRUE(RpcError{}.ToGrpcStatus().ok());
+}
+
+TEST(Errors, ViolationsBeyondTheCapAreCounted) {
+  RpcError e;
+  for (int i = 0; i < kMaxFieldViolations + 5; ++i) e.AddViolation("f", "d");
+  EXPECT_EQ(e.violations.size(), static_cast<size_t>(kMaxFieldViolations));
+  EXPECT_EQ(e.omitted_violations, 5);
+}
+
+TEST(Errors, AbslStatusKeepsItsCode) {
+  const RpcError e = FromAbsl(absl::NotFoundError("gone"), v1::ERROR_REASON_MAP_NOT_FOUND);
+  EXPECT_EQ(e.code, grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(e.message, "gone");
+  EXPECT_STREQ(StatusCodeName(8), "RESOURCE_EXHAUSTED");
+  EXPECT_STREQ(StatusCodeName(99), "UNKNOWN");
+}
+
+}  // namespace
+}  // namespace lanercnn::server

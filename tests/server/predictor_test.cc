@@ -1,0 +1,177 @@
+// Predictor: the pipeline without gRPC — a forecast of the right shape,
+// region reuse, and each early exit (deadline, cancellation, unknown map,
+// pinned version, far off the map, off the lanes).
+#include "lanercnn/server/predictor.h"
+
+#include <cmath>
+
+#include "absl/strings/str_format.h"
+
+#include "server/server_test_support.h"
+
+namespace lanercnn::server {
+namespace {
+
+using testing::EastboundCar;
+
+class PredictorTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto dir = testing::MakeTempDir("predictor_test");
+    auto store = mapdb::MapStore::Open((dir / "maps.db").string());
+    ASSERT_TRUE(store.ok());
+    store_ = *std::move(store);
+    version_ = testing::IngestDemo(*store_);
+    config_.weights = (dir / "w.safetensors").string();
+    testing::WriteWeights(config_.weights);
+    catalog_ = std::make_unique<MapCatalog>(*store_, 0.0);
+    regions_ = std::make_unique<RegionCache>(*store_, 64 << 20, 50.0);
+    models_ = std::make_unique<ModelRegistry>(ModelRegistry::Options{config_.weights, ""});
+    ASSERT_TRUE(models_->LoadInitial().ok());
+    predictor_ = std::make_unique<Predictor>(config_, *catalog_, *regions_, *models_);
+  }
+
+  PredictContext Context() const {
+    PredictContext ctx;
+    ctx.received = ctx.enqueued = std::chrono::steady_clock::now();
+    ctx.request_id = "test";
+    return ctx;
+  }
+
+  RpcError Run(const v1::PredictRequest& r, v1::PredictResponse& out, PredictTrace& trace,
+               PredictContext ctx) {
+    EXPECT_TRUE(predictor_->Validate(r).ok());
+    return predictor_->Run(r, ctx, out, trace);
+  }
+
+  ServerConfig config_;
+  std::unique_ptr<mapdb::MapStore> store_;
+  int64_t version_ = 0;
+  std::unique_ptr<MapCatalog> catalog_;
+  std::unique_ptr<RegionCache> regions_;
+  std::unique_ptr<ModelRegistry> models_;
+  std::unique_ptr<Predictor> predictor_;
+};
+
+TEST_F(PredictorTest, ForecastsHaveKModesOf30WaypointsSummingToOne) {
+  v1::PredictRequest r = EastboundCar();
+  r.set_num_modes(3);
+  v1::PredictResponse out;
+  PredictTrace trace;
+  ASSERT_TRUE(Run(r, out, trace, Context()).ok());
+  EXPECT_EQ(out.request_id(), "test");
+  EXPECT_EQ(out.map_version(), version_);
+  EXPECT_EQ(out.reference_time_us(), 1900000);
+  ASSERT_EQ(out.forecasts_size(), 1);
+  ASSERT_EQ(out.forecasts(0).modes_size(), 3);
+  double sum = 0;
+  for (const v1::ForecastMode& m : out.forecasts(0).modes()) {
+    sum += m.probability();
+    ASSERT_EQ(m.waypoints_size(), 30);
+    EXPECT_NEAR(m.waypoints(29).t(), 3.0, 1e-9);
+  }
+  EXPECT_NEAR(sum, 1.0, 1e-9);
+  EXPECT_FALSE(trace.region_cache_hit);
+  EXPECT_EQ(trace.forecasts, 1);
+  EXPECT_GT(trace.roi_nodes, 0);
+
+  // The same scene again: the region comes from memory.
+  v1::PredictResponse again;
+  PredictTrace trace2;
+  ASSERT_TRUE(Run(r, again, trace2, Context()).ok());
+  EXPECT_TRUE(trace2.region_cache_hit);
+  EXPECT_DOUBLE_EQ(again.forecasts(0).modes(0).waypoints(29).x(),
+                   out.forecasts(0).modes(0).waypoints(29).x());
+}
+
+TEST_F(PredictorTest, ALaneRoiSmallerThanThePolicyMinimumIsSkippedWithItsSize) {
+  v1::PredictResponse out;
+  PredictTrace trace;
+  ASSERT_TRUE(Run(EastboundCar(), out, trace, Context()).ok());
+  ASSERT_EQ(out.forecasts_size(), 1);
+  const int nodes = trace.roi_nodes;  // One actor: its LaneRoI is every stacked node.
+
+  config_.forecast_policy.min_lane_roi_segments = nodes + 1;  // Predictor reads config_ live.
+  v1::PredictResponse skipped;
+  ASSERT_TRUE(Run(EastboundCar(), skipped, trace, Context()).ok());
+  EXPECT_EQ(skipped.forecasts_size(), 0);
+  ASSERT_EQ(skipped.skipped_actors_size(), 1);
+  EXPECT_EQ(skipped.skipped_actors(0).reason(), v1::FORECAST_SKIP_REASON_NO_LANE_ROI);
+  EXPECT_NE(skipped.skipped_actors(0).message().find(absl::StrFormat("%d segments", nodes)),
+            std::string::npos)
+      << skipped.skipped_actors(0).message();
+
+  config_.forecast_policy.min_lane_roi_segments = nodes;  // Exactly the minimum is enough.
+  v1::PredictResponse kept;
+  ASSERT_TRUE(Run(EastboundCar(), kept, trace, Context()).ok());
+  EXPECT_EQ(kept.forecasts_size(), 1);
+}
+
+TEST_F(PredictorTest, WorkPastTheDeadlineOrCancelledIsNotDone) {
+  v1::PredictResponse out;
+  PredictTrace trace;
+  PredictContext late = Context();
+  late.deadline = std::chrono::steady_clock::now() - std::chrono::milliseconds(1);
+  RpcError e = Run(EastboundCar(), out, trace, late);
+  EXPECT_EQ(e.code, grpc::StatusCode::DEADLINE_EXCEEDED);
+  EXPECT_EQ(e.reason, v1::ERROR_REASON_DEADLINE);
+  EXPECT_EQ(trace.stage, "queue");
+  EXPECT_EQ(regions_->misses(), 0);  // Nothing was loaded.
+
+  PredictContext cancelled = Context();
+  cancelled.cancelled = [] { return true; };
+  EXPECT_EQ(Run(EastboundCar(), out, trace, cancelled).code, grpc::StatusCode::CANCELLED);
+
+  // timeout_ms counts from receipt.
+  v1::PredictRequest r = EastboundCar();
+  r.set_timeout_ms(5);
+  const auto received = std::chrono::steady_clock::now() - std::chrono::seconds(1);
+  EXPECT_LT(Predictor::Deadline(r, received, SteadyTime::max()), std::chrono::steady_clock::now());
+  EXPECT_EQ(Predictor::Deadline(EastboundCar(), received, SteadyTime::max()), SteadyTime::max());
+}
+
+TEST_F(PredictorTest, MapErrors) {
+  v1::PredictResponse out;
+  PredictTrace trace;
+  RpcError e = Run(EastboundCar("nope"), out, trace, Context());
+  EXPECT_EQ(e.code, grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(e.resource_name, "nope");
+
+  v1::PredictRequest pinned = EastboundCar();
+  pinned.set_map_version(version_ + 1);
+  e = Run(pinned, out, trace, Context());
+  EXPECT_EQ(e.code, grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_EQ(e.metadata.at("available_version"), std::to_string(version_));
+  pinned.set_map_version(version_);
+  EXPECT_TRUE(Run(pinned, out, trace, Context()).ok());
+
+  v1::PredictRequest far = EastboundCar();
+  far.mutable_actors(0)->mutable_states(0)->set_y(5000);
+  EXPECT_EQ(Run(far, out, trace, Context()).code, grpc::StatusCode::INVALID_ARGUMENT);
+}
+
+TEST_F(PredictorTest, AnActorAwayFromTheLanesIsSkippedOffMap) {
+  v1::PredictRequest r = EastboundCar();
+  for (auto& s : *r.mutable_actors(0)->mutable_states()) s.set_y(s.y() - 30.0);
+  v1::PredictResponse out;
+  PredictTrace trace;
+  ASSERT_TRUE(Run(r, out, trace, Context()).ok());
+  EXPECT_EQ(out.forecasts_size(), 0);
+  ASSERT_EQ(out.skipped_actors_size(), 1);
+  EXPECT_EQ(out.skipped_actors(0).reason(), v1::FORECAST_SKIP_REASON_OFF_MAP);
+}
+
+TEST_F(PredictorTest, ANewVersionIsUsedAndReported) {
+  v1::PredictResponse out;
+  PredictTrace trace;
+  ASSERT_TRUE(Run(EastboundCar(), out, trace, Context()).ok());
+  const int64_t v2 = testing::IngestDemo(*store_);
+  ASSERT_EQ(v2, version_ + 1);
+  v1::PredictResponse after;
+  ASSERT_TRUE(Run(EastboundCar(), after, trace, Context()).ok());
+  EXPECT_EQ(after.map_version(), v2);
+  EXPECT_FALSE(trace.region_cache_hit);  // A new version is a new key.
+}
+
+}  // namespace
+}  // namespace lanercnn::server
