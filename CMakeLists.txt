@@ -4,6 +4,7 @@ project(lanercnn VERSION 0.1.0 LANGUAGES CXX)
 # ---- Options -----------------------------------------------------------------
 option(LANERCNN_BUILD_TRAINER "Build the libtorch trainer (train/)" OFF)
 option(LANERCNN_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(LANERCNN_TSAN "Build with ThreadSanitizer" OFF)
 option(LANERCNN_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(LANERCNN_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(LANERCNN_BUILD_FUZZERS "Build the libFuzzer targets (fuzz/; clang only)" OFF)

@@ -24,6 +24,11 @@ if(LANERCNN_BUILD_FUZZERS)
                          -fno-omit-frame-pointer)
   target_link_options(lanercnn_options INTERFACE -fsanitize=address,undefined)
 endif()
+if(LANERCNN_TSAN)
+  # ThreadSanitizer for the concurrency tests (scripts/test.sh --tsan).
+  target_compile_options(lanercnn_options INTERFACE -fsanitize=thread -fno-omit-frame-pointer)
+  target_link_options(lanercnn_options INTERFACE -fsanitize=thread)
+endif()
 if(LANERCNN_SANITIZE)
   target_compile_options(lanercnn_options INTERFACE
     -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)

@@ -5,6 +5,8 @@
 // itself on the demo map with seeded random weights. Whatever validation
 // accepts must be forecast or skipped without a crash, a sanitizer report or
 // a non-finite waypoint.
+#include <unistd.h>
+
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -12,8 +14,6 @@
 #include <filesystem>
 #include <memory>
 #include <string>
-
-#include <unistd.h>
 
 #include "google/protobuf/util/json_util.h"
 #include "lanercnn/mapdb/file_io.h"
@@ -50,8 +50,8 @@ Fixture& GetFixture() {
     const std::string osm = std::string(LANERCNN_SOURCE_DIR) + "/data/demo_intersection.osm";
     auto bytes = mapdb::ReadFile(osm);
     if (!bytes.ok()) Die(std::string(bytes.status().message()));
-    auto graph = mapdb::ImportMap(*bytes, "demo_intersection.osm",
-                                  mapdb::MapFormat::kUnspecified, {});
+    auto graph =
+        mapdb::ImportMap(*bytes, "demo_intersection.osm", mapdb::MapFormat::kUnspecified, {});
     if (!graph.ok()) Die(std::string(graph.status().message()));
     const auto db = std::filesystem::temp_directory_path() /
                     ("fuzz_predict_request_" + std::to_string(::getpid()) + ".db");
@@ -102,8 +102,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   model::PredictOptions options;
   options.num_modes = request.num_modes() > 0 ? std::min(request.num_modes(), mc.num_modes) : 0;
   auto prediction = f.engine->Predict(scene.window, *f.region, scene.targets, options);
-  if (!prediction.ok()) Die("engine error on a valid request: " +
-                            std::string(prediction.status().message()));
+  if (!prediction.ok())
+    Die("engine error on a valid request: " + std::string(prediction.status().message()));
   for (const model::ActorForecast& actor : prediction->actors) {
     for (const model::ModeForecast& mode : actor.modes) {
       for (const auto& p : mode.positions) {

@@ -16,12 +16,18 @@ using lanercnn::scenes::ReadResult;
 absl::StatusOr<ReadResult> Read(std::string_view bytes) {
   using namespace lanercnn::scenes;
   switch (LANERCNN_FUZZ_READER) {
-    case 0: return ReadInteractionTracks(bytes, "vehicle_tracks_000.csv", "fuzz_map");
-    case 1: return ReadCommonRoadScenario(bytes, "fuzz.xml", "commonroad_fuzz");
-    case 2: return ReadArgoverse1Csv(bytes, "1.csv");
-    case 3: return ReadArgoverse2ScenarioCsv(bytes, "scenario.csv", "fuzz_map");
-    case 4: return ReadArgoverse2SensorTracksCsv(bytes, "tracks.csv", "fuzz_map");
-    default: return ReadSceneJson(bytes, "scene.json");
+    case 0:
+      return ReadInteractionTracks(bytes, "vehicle_tracks_000.csv", "fuzz_map");
+    case 1:
+      return ReadCommonRoadScenario(bytes, "fuzz.xml", "commonroad_fuzz");
+    case 2:
+      return ReadArgoverse1Csv(bytes, "1.csv");
+    case 3:
+      return ReadArgoverse2ScenarioCsv(bytes, "scenario.csv", "fuzz_map");
+    case 4:
+      return ReadArgoverse2SensorTracksCsv(bytes, "tracks.csv", "fuzz_map");
+    default:
+      return ReadSceneJson(bytes, "scene.json");
   }
 }
 

@@ -4,20 +4,24 @@
 # the heads of the real shared files ($LANERCNN_DATA). Corpora, crash
 # artifacts and the summary live in out/fuzz/ (git-ignored; the shared data is
 # research-only and never enters the repository).
-# Usage: scripts/fuzz.sh [--seconds N] [--jobs J] [target-substring ...]
+# Usage: scripts/fuzz.sh [--seconds N] [--jobs J] [--no-install] [target-substring ...]
+# Exit status 1 when any target crashed, leaked or timed out.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=60
 jobs=1
+install=1
 filters=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --seconds) seconds="$2"; shift 2 ;;
     --jobs) jobs="$2"; shift 2 ;;
+    --no-install) install=0; shift ;;
     *) filters+=("$1"); shift ;;
   esac
 done
 data="${LANERCNN_DATA:-../shared/data}"
+if [[ $install == 1 ]]; then scripts/install-deps.sh --fuzz; fi
 
 CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DLANERCNN_BUILD_FUZZERS=ON \
   -DLANERCNN_BUILD_TESTS=OFF -DLANERCNN_BUILD_BENCHMARKS=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo \

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs every Debian 12 package the project needs to build, test and run.
-# Usage: scripts/install-deps.sh [--trainer]
+# Usage: scripts/install-deps.sh [--trainer] [--fuzz]
 #   --trainer  also installs libtorch and OpenBLAS (only needed with -DLANERCNN_BUILD_TRAINER=ON).
+#   --fuzz     also installs clang and its libFuzzer runtime (scripts/fuzz.sh).
 set -euo pipefail
 
 SUDO=""
@@ -16,9 +17,13 @@ PACKAGES=(
   nlohmann-json3-dev libpugixml-dev libcli11-dev libspdlog-dev libfmt-dev
   libproj-dev proj-data zlib1g-dev libssl-dev
 )
-if [[ "${1:-}" == "--trainer" ]]; then
-  PACKAGES+=(libtorch-dev libopenblas0-openmp)
-fi
+for arg in "$@"; do
+  case "$arg" in
+    --trainer) PACKAGES+=(libtorch-dev libopenblas0-openmp) ;;
+    --fuzz) PACKAGES+=(clang libclang-rt-14-dev) ;;
+    *) echo "install-deps: unknown option $arg" >&2; exit 2 ;;
+  esac
+done
 
 missing=()
 for p in "${PACKAGES[@]}"; do

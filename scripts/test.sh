@@ -3,15 +3,20 @@
 # suite through ctest. Real-data tests read $LANERCNN_DATA (default
 # ../shared/data) and skip with a message when it is absent.
 #
-# Usage: scripts/test.sh [--sanitize] [--no-install]
+# Usage: scripts/test.sh [--sanitize] [--tsan] [--no-install]
 #   --sanitize  also build build-asan/ with ASan+UBSan and run the suite there
+#   --tsan      also build build-tsan/ with ThreadSanitizer and run the concurrency
+#               suites there: the server's unit and end-to-end tests and the
+#               engine's concurrent-call test
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sanitize=0
+tsan=0
 install=1
 for arg in "$@"; do
   case "$arg" in
     --sanitize) sanitize=1 ;;
+    --tsan) tsan=1 ;;
     --no-install) install=0 ;;
     *) echo "unknown option $arg" >&2; exit 2 ;;
   esac
@@ -28,4 +33,20 @@ if [[ $sanitize == 1 ]]; then
     -DLANERCNN_BUILD_BENCHMARKS=OFF
   ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
     ctest --test-dir build-asan --output-on-failure -j "$jobs" --timeout 1200
+fi
+
+if [[ $tsan == 1 ]]; then
+  cmake -S . -B build-tsan -G Ninja -DLANERCNN_TSAN=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DLANERCNN_BUILD_BENCHMARKS=OFF >/dev/null
+  # Only the concurrency suites: every other suite is single-threaded.
+  targets=$(ninja -C build-tsan -t targets all |
+    sed -n 's/^\(tests\/\(server\|e2e\)_[a-z0-9_]*_test\|tests\/model_engine_test\): .*/\1/p' | sort -u)
+  ninja -C build-tsan lanercnn-server lanercnn-client $targets
+  # libgomp is not instrumented, so OpenMP teams would be reported as races;
+  # one OpenMP thread per call keeps the engine's own loops on the calling
+  # thread while the server's threads (gRPC, workers, pools) are all checked.
+  export OMP_NUM_THREADS=1
+  export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$PWD/tests/tsan.supp"
+  ctest --test-dir build-tsan --output-on-failure -j "$jobs" --timeout 1200 -L '^(server|e2e)$'
+  ctest --test-dir build-tsan --output-on-failure --timeout 1200 -R '^EngineTest\.'
 fi

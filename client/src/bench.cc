@@ -1,12 +1,12 @@
 #include "lanercnn/client/bench.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <mutex>
-#include <thread>
-
 #include <nlohmann/json.hpp>
+#include <thread>
 
 #include "absl/strings/str_format.h"
 
@@ -14,6 +14,16 @@ namespace lanercnn::client {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+constexpr const char* kStages[] = {"validation", "queue",   "region_load", "lane_roi",
+                                   "features",   "network", "decode"};
+
+// The stages of one response in kStages order, ms.
+std::array<double, 7> StagesMs(const v1::StageTimings& t) {
+  return {t.validation_us() / 1e3, t.queue_us() / 1e3,    t.region_load_us() / 1e3,
+          t.lane_roi_us() / 1e3,   t.features_us() / 1e3, t.network_us() / 1e3,
+          t.decode_us() / 1e3};
+}
 
 }  // namespace
 
@@ -28,18 +38,20 @@ BenchResult RunBench(const ClientOptions& client_options, const BenchOptions& op
   if (options.scenes.empty() || options.concurrency < 1) return result;
   auto shared = std::make_shared<Client>(client_options);
   const auto start = Clock::now();
-  const auto measure_from = start + std::chrono::microseconds(
-                                        static_cast<int64_t>(options.warmup_seconds * 1e6));
-  const auto stop = measure_from + std::chrono::microseconds(
-                                       static_cast<int64_t>(options.duration_seconds * 1e6));
+  const auto measure_from =
+      start + std::chrono::microseconds(static_cast<int64_t>(options.warmup_seconds * 1e6));
+  const auto stop = measure_from +
+                    std::chrono::microseconds(static_cast<int64_t>(options.duration_seconds * 1e6));
   std::mutex mutex;
-  std::vector<double> latencies;
+  std::vector<double> latencies, server_totals, engine_times;
+  std::array<double, 7> stage_sums{};
   std::vector<std::thread> threads;
   for (int t = 0; t < options.concurrency; ++t) {
     threads.emplace_back([&, t] {
       std::shared_ptr<Client> client =
           options.channel_per_thread ? std::make_shared<Client>(client_options) : shared;
-      std::vector<double> mine;
+      std::vector<double> mine, my_totals, my_engine;
+      std::array<double, 7> my_stages{};
       std::map<std::string, int64_t> codes;
       int64_t forecasts = 0;
       size_t next = static_cast<size_t>(t) % options.scenes.size();
@@ -52,10 +64,18 @@ BenchResult RunBench(const ClientOptions& client_options, const BenchOptions& op
         if (t0 < measure_from) continue;
         mine.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
         ++codes[StatusCodeName(r.error.code)];
-        if (r.ok()) forecasts += r.value.forecasts_size();
+        if (!r.ok()) continue;
+        forecasts += r.value.forecasts_size();
+        const std::array<double, 7> st = StagesMs(r.value.timings());
+        for (size_t i = 0; i < st.size(); ++i) my_stages[i] += st[i];
+        my_totals.push_back(r.value.timings().total_us() / 1e3);
+        my_engine.push_back(st[3] + st[4] + st[5] + st[6]);
       }
       std::lock_guard<std::mutex> lock(mutex);
       latencies.insert(latencies.end(), mine.begin(), mine.end());
+      server_totals.insert(server_totals.end(), my_totals.begin(), my_totals.end());
+      engine_times.insert(engine_times.end(), my_engine.begin(), my_engine.end());
+      for (size_t i = 0; i < stage_sums.size(); ++i) stage_sums[i] += my_stages[i];
       for (const auto& [k, v] : codes) result.by_code[k] += v;
       result.forecasts += forecasts;
     });
@@ -73,6 +93,15 @@ BenchResult RunBench(const ClientOptions& client_options, const BenchOptions& op
   double sum = 0;
   for (double l : latencies) sum += l;
   result.mean_ms = latencies.empty() ? 0 : sum / static_cast<double>(latencies.size());
+  std::sort(server_totals.begin(), server_totals.end());
+  std::sort(engine_times.begin(), engine_times.end());
+  result.server_total_p50_ms = Percentile(server_totals, 0.50);
+  result.engine_p50_ms = Percentile(engine_times, 0.50);
+  if (!engine_times.empty()) {
+    for (size_t i = 0; i < stage_sums.size(); ++i) {
+      result.stage_mean_ms[kStages[i]] = stage_sums[i] / static_cast<double>(engine_times.size());
+    }
+  }
   return result;
 }
 
@@ -87,6 +116,17 @@ std::string FormatBenchResult(const BenchOptions& options, const BenchResult& r)
   out += "codes:";
   for (const auto& [code, n] : r.by_code) out += absl::StrFormat(" %s=%d", code, n);
   out += "\n";
+  if (!r.stage_mean_ms.empty()) {
+    out += absl::StrFormat(
+        "server ms: total p50 %.2f  engine p50 %.2f  (client p50 / engine p50 %.2f)\n",
+        r.server_total_p50_ms, r.engine_p50_ms,
+        r.engine_p50_ms > 0 ? r.p50_ms / r.engine_p50_ms : 0.0);
+    out += "stage means ms:";
+    for (const char* stage : kStages) {
+      out += absl::StrFormat(" %s %.2f", stage, r.stage_mean_ms.at(stage));
+    }
+    out += "\n";
+  }
   return out;
 }
 
@@ -103,7 +143,11 @@ std::string BenchResultJson(const BenchOptions& options, const BenchResult& r) {
                         {"p99", r.p99_ms},
                         {"max", r.max_ms},
                         {"mean", r.mean_ms}}},
-                      {"codes", r.by_code}};
+                      {"codes", r.by_code},
+                      {"server_ms",
+                       {{"total_p50", r.server_total_p50_ms},
+                        {"engine_p50", r.engine_p50_ms},
+                        {"stage_means", r.stage_mean_ms}}}};
   return j.dump(2) + "\n";
 }
 

@@ -98,11 +98,23 @@ std::optional<double> RpcError::retry_delay_seconds() const {
 }
 
 const char* StatusCodeName(grpc::StatusCode code) {
-  static const char* const kNames[] = {
-      "OK", "CANCELLED", "UNKNOWN", "INVALID_ARGUMENT", "DEADLINE_EXCEEDED", "NOT_FOUND",
-      "ALREADY_EXISTS", "PERMISSION_DENIED", "RESOURCE_EXHAUSTED", "FAILED_PRECONDITION",
-      "ABORTED", "OUT_OF_RANGE", "UNIMPLEMENTED", "INTERNAL", "UNAVAILABLE", "DATA_LOSS",
-      "UNAUTHENTICATED"};
+  static const char* const kNames[] = {"OK",
+                                       "CANCELLED",
+                                       "UNKNOWN",
+                                       "INVALID_ARGUMENT",
+                                       "DEADLINE_EXCEEDED",
+                                       "NOT_FOUND",
+                                       "ALREADY_EXISTS",
+                                       "PERMISSION_DENIED",
+                                       "RESOURCE_EXHAUSTED",
+                                       "FAILED_PRECONDITION",
+                                       "ABORTED",
+                                       "OUT_OF_RANGE",
+                                       "UNIMPLEMENTED",
+                                       "INTERNAL",
+                                       "UNAVAILABLE",
+                                       "DATA_LOSS",
+                                       "UNAUTHENTICATED"};
   const int c = static_cast<int>(code);
   return c >= 0 && c <= 16 ? kNames[c] : "UNKNOWN";
 }
@@ -135,10 +147,14 @@ RpcError RpcError::FromRpcStatus(const google::rpc::Status& status) {
 
 const char* HealthName(Health h) {
   switch (h) {
-    case Health::kServing: return "SERVING";
-    case Health::kNotServing: return "NOT_SERVING";
-    case Health::kServiceUnknown: return "SERVICE_UNKNOWN";
-    default: return "UNKNOWN";
+    case Health::kServing:
+      return "SERVING";
+    case Health::kNotServing:
+      return "NOT_SERVING";
+    case Health::kServiceUnknown:
+      return "SERVICE_UNKNOWN";
+    default:
+      return "UNKNOWN";
   }
 }
 
@@ -191,9 +207,9 @@ Client::Client(std::shared_ptr<grpc::Channel> channel, ClientOptions options)
 }
 
 void Client::Prepare(grpc::ClientContext& context, bool write) const {
-  context.set_deadline(std::chrono::system_clock::now() +
-                       std::chrono::microseconds(
-                           static_cast<int64_t>(options_.timeout_seconds * 1e6)));
+  context.set_deadline(
+      std::chrono::system_clock::now() +
+      std::chrono::microseconds(static_cast<int64_t>(options_.timeout_seconds * 1e6)));
   if (write && !options_.token.empty()) {
     context.AddMetadata("authorization", "Bearer " + options_.token);
   }
@@ -367,12 +383,17 @@ Result<Health> Client::CheckHealth(const std::string& service) {
   Prepare(context, false);
   r.error = RpcError::FromGrpc(health_->Check(&context, request, &response));
   switch (response.status()) {
-    case grpc::health::v1::HealthCheckResponse::SERVING: r.value = Health::kServing; break;
-    case grpc::health::v1::HealthCheckResponse::NOT_SERVING: r.value = Health::kNotServing; break;
+    case grpc::health::v1::HealthCheckResponse::SERVING:
+      r.value = Health::kServing;
+      break;
+    case grpc::health::v1::HealthCheckResponse::NOT_SERVING:
+      r.value = Health::kNotServing;
+      break;
     case grpc::health::v1::HealthCheckResponse::SERVICE_UNKNOWN:
       r.value = Health::kServiceUnknown;
       break;
-    default: r.value = Health::kUnknown;
+    default:
+      r.value = Health::kUnknown;
   }
   return r;
 }

@@ -1,7 +1,6 @@
 #include "lanercnn/client/output.h"
 
 #include <cmath>
-
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_format.h"
@@ -54,11 +53,12 @@ std::string FormatTable(const v1::PredictRequest& request, const v1::PredictResp
         px = w.x();
         py = w.y();
       }
-      const v1::Waypoint* end = mode.waypoints().empty() ? nullptr : &mode.waypoints().Get(mode.waypoints_size() - 1);
-      out += absl::StrFormat("%-20s %-12s %4d %6.3f %10.2f %10.2f %8.1f\n",
-                             m == 0 ? f.actor_id() : "", m == 0 ? TypeShort(f.actor_type()) : "",
-                             m + 1, mode.probability(), end ? end->x() : NAN, end ? end->y() : NAN,
-                             length);
+      const v1::Waypoint* end =
+          mode.waypoints().empty() ? nullptr : &mode.waypoints().Get(mode.waypoints_size() - 1);
+      out +=
+          absl::StrFormat("%-20s %-12s %4d %6.3f %10.2f %10.2f %8.1f\n", m == 0 ? f.actor_id() : "",
+                          m == 0 ? TypeShort(f.actor_type()) : "", m + 1, mode.probability(),
+                          end ? end->x() : NAN, end ? end->y() : NAN, length);
     }
   }
   for (const v1::SkippedActor& s : response.skipped_actors()) {
@@ -90,10 +90,11 @@ std::string ToGeoJson(const v1::PredictRequest& request, const v1::PredictRespon
     nlohmann::json coords = nlohmann::json::array();
     for (const v1::ActorState& s : a.states()) coords.push_back({s.x(), s.y()});
     if (coords.size() == 1) coords.push_back(coords[0]);
-    features.push_back({{"type", "Feature"},
-                        {"geometry", {{"type", "LineString"}, {"coordinates", coords}}},
-                        {"properties", {{"kind", "history"}, {"actor_id", a.id()},
-                                        {"actor_type", TypeShort(a.type())}}}});
+    features.push_back(
+        {{"type", "Feature"},
+         {"geometry", {{"type", "LineString"}, {"coordinates", coords}}},
+         {"properties",
+          {{"kind", "history"}, {"actor_id", a.id()}, {"actor_type", TypeShort(a.type())}}}});
   }
   for (const v1::ActorForecast& f : response.forecasts()) {
     const v1::Actor* actor = FindActor(request, f.actor_id());
@@ -117,8 +118,9 @@ std::string ToGeoJson(const v1::PredictRequest& request, const v1::PredictRespon
                         {"lanercnn",
                          {{"map_id", response.map_id()},
                           {"map_version", response.map_version()},
-                          {"coordinates", "local metres of the map frame (x east, y north), not "
-                                          "WGS84"}}},
+                          {"coordinates",
+                           "local metres of the map frame (x east, y north), not "
+                           "WGS84"}}},
                         {"features", features}};
   return doc.dump(1) + "\n";
 }
@@ -156,17 +158,17 @@ std::string FormatMapInfo(const v1::MapInfo& m) {
 }
 
 std::string FormatLaneTable(const std::vector<v1::Lane>& lanes) {
-  std::string out = absl::StrFormat("%7s %-16s %8s %9s %-10s %5s %5s %4s %4s %8s\n", "LANE",
-                                    "SOURCE", "LENGTH", "DISTANCE", "TURN", "PRED", "SUCC",
-                                    "LEFT", "RGHT", "INTERSEC");
+  std::string out =
+      absl::StrFormat("%7s %-16s %8s %9s %-10s %5s %5s %4s %4s %8s\n", "LANE", "SOURCE", "LENGTH",
+                      "DISTANCE", "TURN", "PRED", "SUCC", "LEFT", "RGHT", "INTERSEC");
   for (const v1::Lane& l : lanes) {
     std::string turn = v1::TurnDirection_Name(l.attributes().turn_direction());
     if (turn.rfind("TURN_DIRECTION_", 0) == 0) turn = turn.substr(15);
-    out += absl::StrFormat("%7d %-16s %8.1f %9s %-10s %5d %5d %4d %4d %8s\n", l.lane_id(),
-                           l.source_id(), l.length(),
-                           l.has_distance() ? absl::StrFormat("%.2f", l.distance()) : "-", turn,
-                           l.predecessors_size(), l.successors_size(), l.left_neighbors_size(),
-                           l.right_neighbors_size(), l.attributes().is_intersection() ? "yes" : "no");
+    out += absl::StrFormat(
+        "%7d %-16s %8.1f %9s %-10s %5d %5d %4d %4d %8s\n", l.lane_id(), l.source_id(), l.length(),
+        l.has_distance() ? absl::StrFormat("%.2f", l.distance()) : "-", turn, l.predecessors_size(),
+        l.successors_size(), l.left_neighbors_size(), l.right_neighbors_size(),
+        l.attributes().is_intersection() ? "yes" : "no");
   }
   out += absl::StrFormat("%d lanes\n", lanes.size());
   return out;

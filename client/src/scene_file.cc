@@ -1,16 +1,16 @@
 #include "lanercnn/client/scene_file.h"
 
+#include <zlib.h>
+
 #include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
 #include <vector>
-
-#include <nlohmann/json.hpp>
-#include <zlib.h>
 
 #include "absl/strings/str_format.h"
 
@@ -146,8 +146,8 @@ absl::StatusOr<Parsed> ParseSceneJson(std::string_view text, const std::string& 
       const auto& s = a["states"][k];
       const auto tt = number(s, "t"), x = number(s, "x"), y = number(s, "y");
       if (!tt || !x || !y) {
-        return absl::InvalidArgumentError(absl::StrFormat(
-            "%s: actors[%d].states[%d] needs numbers t, x and y", path, i, k));
+        return absl::InvalidArgumentError(
+            absl::StrFormat("%s: actors[%d].states[%d] needs numbers t, x and y", path, i, k));
       }
       State st{*tt, *x, *y, number(s, "heading"), number(s, "vx"), number(s, "vy")};
       if (!st.vx || !st.vy) st.vx = st.vy = std::nullopt;
@@ -196,13 +196,20 @@ absl::StatusOr<Parsed> ParseInteraction(const Csv& csv, const std::string& path)
       Track t;
       t.id = id;
       const std::string type = Lower(f[*col("agent_type")]);
-      if (type == "car" || type == "van") t.type = v1::ACTOR_TYPE_VEHICLE;
-      else if (type == "truck" || type == "trailer") t.type = v1::ACTOR_TYPE_TRUCK;
-      else if (type == "bus") t.type = v1::ACTOR_TYPE_BUS;
-      else if (type == "pedestrian" || type == "pedestrian/bicycle") t.type = v1::ACTOR_TYPE_PEDESTRIAN;
-      else if (type == "bicycle" || type == "cyclist") t.type = v1::ACTOR_TYPE_CYCLIST;
-      else if (type == "motorcycle" || type == "motorcyclist") t.type = v1::ACTOR_TYPE_MOTORCYCLIST;
-      else t.type = v1::ACTOR_TYPE_UNKNOWN;
+      if (type == "car" || type == "van")
+        t.type = v1::ACTOR_TYPE_VEHICLE;
+      else if (type == "truck" || type == "trailer")
+        t.type = v1::ACTOR_TYPE_TRUCK;
+      else if (type == "bus")
+        t.type = v1::ACTOR_TYPE_BUS;
+      else if (type == "pedestrian" || type == "pedestrian/bicycle")
+        t.type = v1::ACTOR_TYPE_PEDESTRIAN;
+      else if (type == "bicycle" || type == "cyclist")
+        t.type = v1::ACTOR_TYPE_CYCLIST;
+      else if (type == "motorcycle" || type == "motorcyclist")
+        t.type = v1::ACTOR_TYPE_MOTORCYCLIST;
+      else
+        t.type = v1::ACTOR_TYPE_UNKNOWN;
       double v = 0;
       if (col("length") && ParseDouble(f[*col("length")], v) && v > 0) t.length = v;
       if (col("width") && ParseDouble(f[*col("width")], v) && v > 0) t.width = v;
@@ -255,8 +262,8 @@ absl::StatusOr<Parsed> ParseArgoverse1(const Csv& csv, const std::string& path) 
       if (f[ctype] == "AGENT") p.focal.push_back(f[cid]);
       p.tracks.push_back(std::move(tr));
     }
-    p.tracks[it->second].states.push_back({0.1 * sweep[t], x, y, std::nullopt, std::nullopt,
-                                           std::nullopt});
+    p.tracks[it->second].states.push_back(
+        {0.1 * sweep[t], x, y, std::nullopt, std::nullopt, std::nullopt});
   }
   p.default_at = 1.9;
   return p;
@@ -274,9 +281,11 @@ absl::StatusOr<std::string> Gunzip(const std::string& bytes, const std::string& 
     zs.next_out = reinterpret_cast<Bytef*>(buffer);
     zs.avail_out = sizeof(buffer);
     rc = inflate(&zs, Z_NO_FLUSH);
-    if ((rc != Z_OK && rc != Z_STREAM_END) || (rc == Z_OK && zs.avail_in == 0 && zs.avail_out != 0)) {
+    if ((rc != Z_OK && rc != Z_STREAM_END) ||
+        (rc == Z_OK && zs.avail_in == 0 && zs.avail_out != 0)) {
       inflateEnd(&zs);
-      return absl::InvalidArgumentError(absl::StrFormat("%s: corrupt or truncated gzip data", path));
+      return absl::InvalidArgumentError(
+          absl::StrFormat("%s: corrupt or truncated gzip data", path));
     }
     out.append(buffer, sizeof(buffer) - zs.avail_out);
   }
@@ -386,7 +395,8 @@ absl::StatusOr<v1::PredictRequest> ReadSceneFile(const std::string& path,
     auto inflated = Gunzip(bytes, path);
     if (!inflated.ok()) return inflated.status();
     bytes = *std::move(inflated);
-    if (name.size() > 3 && name.compare(name.size() - 3, 3, ".gz") == 0) name.resize(name.size() - 3);
+    if (name.size() > 3 && name.compare(name.size() - 3, 3, ".gz") == 0)
+      name.resize(name.size() - 3);
   }
   return SceneToRequest(bytes, name, options);
 }

@@ -8,14 +8,13 @@
 //
 // Exit codes: 0 success, 1 the call failed (or health is not SERVING), 2 bad
 // command line or unreadable input.
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <iostream>
 #include <sstream>
 #include <thread>
-
-#include <CLI/CLI.hpp>
 
 #include "absl/strings/str_format.h"
 #include "google/protobuf/util/json_util.h"
@@ -78,7 +77,8 @@ absl::StatusOr<ClientOptions> MakeOptions(const Global& g) {
     if (!ReadFileBytes(g.token_file, token)) {
       return absl::NotFoundError("--token-file: cannot read " + g.token_file);
     }
-    while (!token.empty() && std::isspace(static_cast<unsigned char>(token.back()))) token.pop_back();
+    while (!token.empty() && std::isspace(static_cast<unsigned char>(token.back())))
+      token.pop_back();
     o.token = token;
   } else if (const char* env = std::getenv("LANERCNN_AUTH_TOKEN"); env != nullptr) {
     o.token = env;
@@ -190,7 +190,8 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   Global g;
   if (const char* env = std::getenv("LANERCNN_SERVER"); env != nullptr) g.server = env;
-  app.add_option("--server", g.server, "host:port of the server [$LANERCNN_SERVER or 127.0.0.1:50051]");
+  app.add_option("--server", g.server,
+                 "host:port of the server [$LANERCNN_SERVER or 127.0.0.1:50051]");
   app.add_option("--timeout", g.timeout, "deadline of each call, seconds [10]");
   app.add_option("--token-file", g.token_file,
                  "file with the bearer token for writes [else $LANERCNN_AUTH_TOKEN]");
@@ -224,7 +225,8 @@ int main(int argc, char** argv) {
   std::string file, map_id, origin;
   int64_t expected = -1;
   CLI::App* maps_ingest = maps->add_subcommand("ingest", "upload a map file into the store");
-  maps_ingest->add_option("file", file, "map file (.osm, .xml, .json, .csv, optionally .gz)")->required();
+  maps_ingest->add_option("file", file, "map file (.osm, .xml, .json, .csv, optionally .gz)")
+      ->required();
   maps_ingest->add_option("--map-id", map_id, "map id [file name without extensions]");
   maps_ingest->add_option("--origin", origin, "Lanelet2: LAT,LON of the local origin");
   maps_ingest->add_option("--expected-version", expected,
@@ -312,14 +314,15 @@ int main(int argc, char** argv) {
       auto r = client.IngestMap(header, bytes);
       if (!r.ok()) return Fail(r.error);
       const auto& m = r.value;
-      std::printf("ingested %s v%lld (previous v%lld) from %s: %lld lanes, %lld segments, %lld "
-                  "relations (%lld inferred), %lld warnings, %.2f s\n",
-                  m.map_id().c_str(), static_cast<long long>(m.version()),
-                  static_cast<long long>(m.previous_version()), header.file_name().c_str(),
-                  static_cast<long long>(m.lane_count()), static_cast<long long>(m.segment_count()),
-                  static_cast<long long>(m.relation_count()),
-                  static_cast<long long>(m.inferred_relation_count()),
-                  static_cast<long long>(m.warning_count()), m.elapsed_seconds());
+      std::printf(
+          "ingested %s v%lld (previous v%lld) from %s: %lld lanes, %lld segments, %lld "
+          "relations (%lld inferred), %lld warnings, %.2f s\n",
+          m.map_id().c_str(), static_cast<long long>(m.version()),
+          static_cast<long long>(m.previous_version()), header.file_name().c_str(),
+          static_cast<long long>(m.lane_count()), static_cast<long long>(m.segment_count()),
+          static_cast<long long>(m.relation_count()),
+          static_cast<long long>(m.inferred_relation_count()),
+          static_cast<long long>(m.warning_count()), m.elapsed_seconds());
       for (const std::string& w : m.warnings()) std::printf("  warning: %s\n", w.c_str());
       return 0;
     }
@@ -330,7 +333,8 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*maps_delete) {
-      auto r = client.DeleteMap(map_id, expected >= 1 ? std::optional<int64_t>(expected) : std::nullopt);
+      auto r =
+          client.DeleteMap(map_id, expected >= 1 ? std::optional<int64_t>(expected) : std::nullopt);
       if (!r.ok()) return Fail(r.error);
       std::printf("deleted %s v%lld\n", r.value.map_id().c_str(),
                   static_cast<long long>(r.value.deleted_version()));

@@ -19,7 +19,8 @@ RpcError WriteAuthorizer::CheckHeader(std::string_view value, bool present) cons
   if (read_only_) return ReadOnly();
   if (token_.empty()) return RpcError{};
   if (!present) {
-    return Unauthenticated("this call writes and needs the metadata 'authorization: Bearer <token>'");
+    return Unauthenticated(
+        "this call writes and needs the metadata 'authorization: Bearer <token>'");
   }
   constexpr std::string_view kScheme = "bearer ";
   bool scheme = value.size() > kScheme.size();

@@ -6,9 +6,8 @@
 #include <fstream>
 #include <functional>
 #include <map>
-#include <sstream>
-
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "absl/strings/str_format.h"
 
@@ -68,8 +67,8 @@ class ObjectReader {
 
   absl::Status Apply(const Json& object) const {
     if (!object.is_object()) {
-      return absl::InvalidArgumentError(absl::StrFormat(
-          "config%s: expected an object", prefix_.empty() ? "" : " key " + prefix_));
+      return absl::InvalidArgumentError(absl::StrFormat("config%s: expected an object",
+                                                        prefix_.empty() ? "" : " key " + prefix_));
     }
     for (const auto& [name, value] : object.items()) {
       const std::string key = prefix_.empty() ? name : prefix_ + "." + name;
@@ -174,7 +173,8 @@ absl::Status ParseConfigJson(std::string_view text, ServerConfig& c) {
   r.Custom("auth_token", [](const Json&, const std::string& key) {
     return absl::InvalidArgumentError(absl::StrFormat(
         "config key %s: put the token in a file and name it with auth_token_file (or set "
-        "LANERCNN_AUTH_TOKEN)", key));
+        "LANERCNN_AUTH_TOKEN)",
+        key));
   });
   r.String("auth_token_file", c.auth_token_file);
   r.Custom("tls", [&c](const Json& v, const std::string&) { return ApplyTls(v, c.tls); });
@@ -236,8 +236,8 @@ absl::Status ValidateConfig(const ServerConfig& c) {
             "in [1, 6]"),
       Range(l.max_map_bytes >= 1, "limits.max_map_bytes", ">= 1"),
       Range(l.max_query_results >= 1, "limits.max_query_results", ">= 1"),
-      Range(std::isfinite(l.max_query_radius) && l.max_query_radius > 0,
-            "limits.max_query_radius", "> 0"),
+      Range(std::isfinite(l.max_query_radius) && l.max_query_radius > 0, "limits.max_query_radius",
+            "> 0"),
       Range(l.max_list_page_size >= 1, "limits.max_list_page_size", ">= 1"),
       Range(std::isfinite(l.max_distance_from_map) && l.max_distance_from_map >= 0,
             "limits.max_distance_from_map", ">= 0"),

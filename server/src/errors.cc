@@ -53,7 +53,8 @@ google::rpc::Status RpcError::ToRpcStatus() const {
     google::rpc::RetryInfo retry;
     const double whole = std::floor(retry_delay_seconds);
     retry.mutable_retry_delay()->set_seconds(static_cast<int64_t>(whole));
-    retry.mutable_retry_delay()->set_nanos(static_cast<int32_t>((retry_delay_seconds - whole) * 1e9));
+    retry.mutable_retry_delay()->set_nanos(
+        static_cast<int32_t>((retry_delay_seconds - whole) * 1e9));
     status.add_details()->PackFrom(retry);
   }
   status.add_details()->PackFrom(info);
@@ -72,8 +73,8 @@ RpcError InvalidArgument(std::vector<FieldViolation> violations) {
   for (FieldViolation& v : violations) e.AddViolation(std::move(v.field), std::move(v.description));
   const size_t n = e.violations.size() + static_cast<size_t>(e.omitted_violations);
   if (n == 1) {
-    e.message = absl::StrFormat("invalid field %s: %s", e.violations[0].field,
-                                e.violations[0].description);
+    e.message =
+        absl::StrFormat("invalid field %s: %s", e.violations[0].field, e.violations[0].description);
   } else {
     e.message = absl::StrFormat("%d invalid fields; first: %s: %s", n,
                                 e.violations.empty() ? "" : e.violations[0].field,
@@ -180,12 +181,23 @@ RpcError FromAbsl(const absl::Status& status, v1::ErrorReason reason) {
 std::string ReasonName(v1::ErrorReason reason) { return v1::ErrorReason_Name(reason); }
 
 const char* StatusCodeName(int code) {
-  static const char* const kNames[] = {
-      "OK",        "CANCELLED",          "UNKNOWN",           "INVALID_ARGUMENT",
-      "DEADLINE_EXCEEDED", "NOT_FOUND",  "ALREADY_EXISTS",    "PERMISSION_DENIED",
-      "RESOURCE_EXHAUSTED", "FAILED_PRECONDITION", "ABORTED", "OUT_OF_RANGE",
-      "UNIMPLEMENTED", "INTERNAL",       "UNAVAILABLE",       "DATA_LOSS",
-      "UNAUTHENTICATED"};
+  static const char* const kNames[] = {"OK",
+                                       "CANCELLED",
+                                       "UNKNOWN",
+                                       "INVALID_ARGUMENT",
+                                       "DEADLINE_EXCEEDED",
+                                       "NOT_FOUND",
+                                       "ALREADY_EXISTS",
+                                       "PERMISSION_DENIED",
+                                       "RESOURCE_EXHAUSTED",
+                                       "FAILED_PRECONDITION",
+                                       "ABORTED",
+                                       "OUT_OF_RANGE",
+                                       "UNIMPLEMENTED",
+                                       "INTERNAL",
+                                       "UNAVAILABLE",
+                                       "DATA_LOSS",
+                                       "UNAUTHENTICATED"};
   if (code < 0 || code > 16) return "UNKNOWN";
   return kNames[code];
 }

@@ -304,7 +304,8 @@ class PredictStreamReactor final
       finished_ = true;
       const RpcError e = Unavailable(v1::ERROR_REASON_DRAINING,
                                      "the server is draining for shutdown; reconnect to another "
-                                     "replica", 0.1);
+                                     "replica",
+                                     0.1);
       final_code_ = e.code;
       Finish(e.ToGrpcStatus());
     }

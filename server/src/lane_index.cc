@@ -83,10 +83,10 @@ LaneIndex::LaneIndex(std::string map_id, int64_t version, mapdb::LaneGraph graph
     boxes_.push_back(b);
     lengths_.push_back(mapdb::PolylineLength(lane.centerline));
     total_length_ += lengths_.back();
-    bytes_ += static_cast<int64_t>(sizeof(mapdb::Lane) + lane.source_id.size() +
-                                   16 * (lane.centerline.size() + lane.left_boundary.size() +
-                                         lane.right_boundary.size()) +
-                                   sizeof(mapdb::Box2) + 8);
+    bytes_ += static_cast<int64_t>(
+        sizeof(mapdb::Lane) + lane.source_id.size() +
+        16 * (lane.centerline.size() + lane.left_boundary.size() + lane.right_boundary.size()) +
+        sizeof(mapdb::Box2) + 8);
   }
   for (const mapdb::LaneRelation& r : graph_.relations) {
     if (r.from < 0 || r.to < 0 || static_cast<size_t>(r.from) >= n ||
@@ -113,7 +113,8 @@ std::vector<int32_t> LaneIndex::InBox(const mapdb::Box2& box) const {
   std::vector<int32_t> out;
   for (size_t i = 0; i < graph_.lanes.size(); ++i) {
     if (!boxes_[i].Intersects(box)) continue;
-    if (PolylineIntersectsBox(graph_.lanes[i].centerline, box)) out.push_back(static_cast<int32_t>(i));
+    if (PolylineIntersectsBox(graph_.lanes[i].centerline, box))
+      out.push_back(static_cast<int32_t>(i));
   }
   return out;
 }

@@ -1,10 +1,10 @@
 #include "lanercnn/server/logging.h"
 
-#include <atomic>
-
-#include <nlohmann/json.hpp>
 #include <spdlog/sinks/stdout_sinks.h>
 #include <spdlog/spdlog.h>
+
+#include <atomic>
+#include <nlohmann/json.hpp>
 
 #include "absl/strings/str_format.h"
 
@@ -116,10 +116,18 @@ void LogEvent(LogLevel level, const std::string& event, const LogFields& fields)
     body = "event=" + event + (text.empty() ? "" : " " + text);
   }
   switch (level) {
-    case LogLevel::kDebug: spdlog::debug("{}", body); break;
-    case LogLevel::kInfo: spdlog::info("{}", body); break;
-    case LogLevel::kWarn: spdlog::warn("{}", body); break;
-    case LogLevel::kError: spdlog::error("{}", body); break;
+    case LogLevel::kDebug:
+      spdlog::debug("{}", body);
+      break;
+    case LogLevel::kInfo:
+      spdlog::info("{}", body);
+      break;
+    case LogLevel::kWarn:
+      spdlog::warn("{}", body);
+      break;
+    case LogLevel::kError:
+      spdlog::error("{}", body);
+      break;
   }
 }
 

@@ -59,8 +59,8 @@ RpcError VersionConflict(const std::string& map_id, int64_t expected, int64_t cu
   RpcError e;
   e.code = grpc::StatusCode::ABORTED;
   e.reason = v1::ERROR_REASON_VERSION_CONFLICT;
-  e.message = absl::StrFormat("map '%s' is at version %d, not the expected %d", map_id, current,
-                              expected);
+  e.message =
+      absl::StrFormat("map '%s' is at version %d, not the expected %d", map_id, current, expected);
   e.metadata["map_id"] = map_id;
   e.metadata["expected_version"] = std::to_string(expected);
   e.metadata["current_version"] = std::to_string(current);
@@ -99,7 +99,7 @@ RpcError BoundedGunzip(const std::string& bytes, int64_t max_bytes, const std::s
     if (rc != Z_OK && rc != Z_STREAM_END) {
       inflateEnd(&zs);
       return InvalidField("chunk", absl::StrFormat("%s: not valid gzip data (%s)", name,
-                                                    zs.msg != nullptr ? zs.msg : "corrupt"));
+                                                   zs.msg != nullptr ? zs.msg : "corrupt"));
     }
     out.append(buffer, sizeof(buffer) - zs.avail_out);
     if (static_cast<int64_t>(out.size()) > max_bytes) {
@@ -251,7 +251,8 @@ RpcError MapOps::Query(const v1::QueryLanesRequest& r, v1::QueryLanesResponse& o
                          absl::StrFormat("radius %.1f m is over the limit of %.1f m", radius,
                                          limits_.max_query_radius));
   }
-  const int page = std::min(r.max_results() == 0 ? 1000 : r.max_results(), limits_.max_query_results);
+  const int page =
+      std::min(r.max_results() == 0 ? 1000 : r.max_results(), limits_.max_query_results);
 
   // The page token binds the version, the offset and every other field.
   v1::QueryLanesRequest canonical = r;
@@ -288,7 +289,8 @@ RpcError MapOps::Query(const v1::QueryLanesRequest& r, v1::QueryLanesResponse& o
     u.metadata["available_version"] = std::to_string(lanes.version());
     return u;
   };
-  if (r.has_map_version() && r.map_version() != lanes.version()) return unavailable(r.map_version());
+  if (r.has_map_version() && r.map_version() != lanes.version())
+    return unavailable(r.map_version());
   if (token_version != 0 && token_version != lanes.version()) return unavailable(token_version);
 
   out.set_map_id(r.map_id());
@@ -299,8 +301,8 @@ RpcError MapOps::Query(const v1::QueryLanesRequest& r, v1::QueryLanesResponse& o
       *out.add_lanes() = lanes.ToProto(hits[i], r.include_boundaries());
     }
     if (offset + out.lanes_size() < static_cast<int64_t>(hits.size())) {
-      out.set_next_page_token(absl::StrFormat("ql1:%d:%d:%s", lanes.version(),
-                                              offset + out.lanes_size(), fingerprint));
+      out.set_next_page_token(
+          absl::StrFormat("ql1:%d:%d:%s", lanes.version(), offset + out.lanes_size(), fingerprint));
     }
   } else {
     const auto hits = lanes.InCircle(center, radius);
@@ -310,8 +312,8 @@ RpcError MapOps::Query(const v1::QueryLanesRequest& r, v1::QueryLanesResponse& o
       lane->set_distance(hits[i].second);
     }
     if (offset + out.lanes_size() < static_cast<int64_t>(hits.size())) {
-      out.set_next_page_token(absl::StrFormat("ql1:%d:%d:%s", lanes.version(),
-                                              offset + out.lanes_size(), fingerprint));
+      out.set_next_page_token(
+          absl::StrFormat("ql1:%d:%d:%s", lanes.version(), offset + out.lanes_size(), fingerprint));
     }
   }
   return RpcError{};
@@ -382,7 +384,8 @@ RpcError MapOps::Upload::Add(const v1::IngestMapRequest& m) {
   }
   if (!m.has_chunk()) {
     return InvalidField("header", absl::StrFormat("message %d carries a header again; only the "
-                                                  "first message may", messages_ - 1));
+                                                  "first message may",
+                                                  messages_ - 1));
   }
   if (m.chunk().empty()) {
     return InvalidField("chunk", absl::StrFormat("message %d is an empty chunk", messages_ - 1));
@@ -403,17 +406,17 @@ RpcError MapOps::Upload::Commit(const std::function<RpcError()>& abandoned,
   if (bytes_.empty()) return InvalidField("chunk", "no bytes were uploaded");
   const std::string sha = mapdb::Sha256Hex(bytes_);
   if (h.has_total_size() && h.total_size() != static_cast<int64_t>(bytes_.size())) {
-    RpcError e = InvalidField("header.total_size",
-                              absl::StrFormat("announced %d bytes, received %d", h.total_size(),
-                                              bytes_.size()));
+    RpcError e = InvalidField(
+        "header.total_size",
+        absl::StrFormat("announced %d bytes, received %d", h.total_size(), bytes_.size()));
     e.reason = v1::ERROR_REASON_UPLOAD_MISMATCH;
     e.metadata["expected"] = std::to_string(h.total_size());
     e.metadata["actual"] = std::to_string(bytes_.size());
     return e;
   }
   if (!h.sha256().empty() && h.sha256() != sha) {
-    RpcError e = InvalidField("header.sha256", absl::StrFormat("announced %s, received %s",
-                                                                h.sha256(), sha));
+    RpcError e = InvalidField("header.sha256",
+                              absl::StrFormat("announced %s, received %s", h.sha256(), sha));
     e.reason = v1::ERROR_REASON_UPLOAD_MISMATCH;
     e.metadata["expected"] = h.sha256();
     e.metadata["actual"] = sha;
@@ -436,16 +439,20 @@ RpcError MapOps::Upload::Commit(const std::function<RpcError()>& abandoned,
   mapdb::MapFormat format = FromProto(h.format());
   if (format == mapdb::MapFormat::kUnspecified) {
     auto detected = mapdb::DetectMapFormat(h.file_name(), inflated);
-    if (!detected.ok()) return InvalidField("header.format", std::string(detected.status().message()));
+    if (!detected.ok())
+      return InvalidField("header.format", std::string(detected.status().message()));
     format = *detected;
   }
   mapdb::ImportOptions options;
   const v1::IngestOptions& o = h.options();
   if (o.has_origin_lat()) options.origin_lat = o.origin_lat();
   if (o.has_origin_lon()) options.origin_lon = o.origin_lon();
-  if (o.has_av1_successor_join_distance()) options.av1_successor_join_m = o.av1_successor_join_distance();
-  if (o.has_av1_neighbor_max_distance()) options.av1_neighbor_max_distance_m = o.av1_neighbor_max_distance();
-  if (o.has_av1_neighbor_max_angle_deg()) options.av1_neighbor_max_angle_deg = o.av1_neighbor_max_angle_deg();
+  if (o.has_av1_successor_join_distance())
+    options.av1_successor_join_m = o.av1_successor_join_distance();
+  if (o.has_av1_neighbor_max_distance())
+    options.av1_neighbor_max_distance_m = o.av1_neighbor_max_distance();
+  if (o.has_av1_neighbor_max_angle_deg())
+    options.av1_neighbor_max_angle_deg = o.av1_neighbor_max_angle_deg();
   const auto parse_start = Clock::now();
   auto graph = mapdb::ImportMap(inflated, h.file_name(), format, options);
   auto parse_error = [&](const absl::Status& s) {

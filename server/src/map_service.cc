@@ -27,8 +27,8 @@ enum class Access { kRead, kWrite };
 // writes, then `work` on the map pool. `map_id` is logged when non-empty.
 template <typename Work>
 grpc::ServerUnaryReactor* StartMapCall(ServerCore& core, grpc::CallbackServerContext* context,
-                                       const char* method, const std::string& map_id,
-                                       Access access, Work work) {
+                                       const char* method, const std::string& map_id, Access access,
+                                       Work work) {
   const auto received = Clock::now();
   core.busy_calls.fetch_add(1);
   auto* reactor = context->DefaultReactor();
@@ -153,15 +153,17 @@ grpc::ServerUnaryReactor* MapServiceImpl::GetMap(grpc::CallbackServerContext* co
 grpc::ServerUnaryReactor* MapServiceImpl::DeleteMap(grpc::CallbackServerContext* context,
                                                     const v1::DeleteMapRequest* request,
                                                     v1::DeleteMapResponse* response) {
-  return StartMapCall(core_, context, "DeleteMap", request->map_id(), Access::kWrite,
-                      [this, request, response] { return core_.maps().Delete(*request, *response); });
+  return StartMapCall(
+      core_, context, "DeleteMap", request->map_id(), Access::kWrite,
+      [this, request, response] { return core_.maps().Delete(*request, *response); });
 }
 
 grpc::ServerUnaryReactor* MapServiceImpl::QueryLanes(grpc::CallbackServerContext* context,
                                                      const v1::QueryLanesRequest* request,
                                                      v1::QueryLanesResponse* response) {
-  return StartMapCall(core_, context, "QueryLanes", request->map_id(), Access::kRead,
-                      [this, request, response] { return core_.maps().Query(*request, *response); });
+  return StartMapCall(
+      core_, context, "QueryLanes", request->map_id(), Access::kRead,
+      [this, request, response] { return core_.maps().Query(*request, *response); });
 }
 
 }  // namespace lanercnn::server

@@ -141,7 +141,8 @@ absl::StatusOr<std::pair<int64_t, std::string>> ModelRegistry::Resolve(
     if (!fs::exists(options_.weights)) {
       return absl::NotFoundError(absl::StrFormat(
           "weights file %s does not exist (train a model with lanercnn-train, see docs/model.md, "
-          "or pass --weights PATH)", options_.weights));
+          "or pass --weights PATH)",
+          options_.weights));
     }
     return std::make_pair(int64_t{1}, options_.weights);
   }
@@ -164,8 +165,7 @@ absl::StatusOr<std::pair<int64_t, std::string>> ModelRegistry::Resolve(
   }
   if (best < 0) {
     return absl::NotFoundError(
-        version ? absl::StrFormat("model version %d not found in %s", *version,
-                                  options_.repository)
+        version ? absl::StrFormat("model version %d not found in %s", *version, options_.repository)
                 : absl::StrFormat("model repository %s holds no version directory",
                                   options_.repository));
   }
@@ -200,8 +200,8 @@ absl::StatusOr<ModelPtr> ModelRegistry::LoadAndWarm(int64_t version, const std::
     return absl::FailedPreconditionError(absl::StrFormat("%s: %s", path, s.message()));
   }
   if (warm_s != nullptr) *warm_s = SecondsSince(t);
-  auto loaded = std::make_shared<LoadedModel>(
-      LoadedModel{*std::move(engine), v1::ModelInfo(), path});
+  auto loaded =
+      std::make_shared<LoadedModel>(LoadedModel{*std::move(engine), v1::ModelInfo(), path});
   loaded->info = DescribeModel(loaded->engine, version, mapdb::Sha256Hex(*bytes));
   return ModelPtr(std::move(loaded));
 }
@@ -228,8 +228,8 @@ ModelRegistry::ReloadOutcome ModelRegistry::Reload(std::optional<int64_t> versio
   auto finish = [&](RpcError e) {
     {
       std::lock_guard<std::mutex> lock(result_mutex_);
-      last_reload_result_ = e.ok() ? "OK" : absl::StrFormat("%s: %s", StatusCodeName(e.code),
-                                                            e.message);
+      last_reload_result_ =
+          e.ok() ? "OK" : absl::StrFormat("%s: %s", StatusCodeName(e.code), e.message);
     }
     out.error = std::move(e);
     reloading_.store(false);

@@ -30,8 +30,9 @@ RpcError VersionUnavailable(const std::string& map_id, int64_t requested, int64_
   RpcError e;
   e.code = grpc::StatusCode::FAILED_PRECONDITION;
   e.reason = v1::ERROR_REASON_MAP_VERSION_UNAVAILABLE;
-  e.message = absl::StrFormat("map '%s' version %d is not held by this server (it holds version %d)",
-                              map_id, requested, available);
+  e.message =
+      absl::StrFormat("map '%s' version %d is not held by this server (it holds version %d)",
+                      map_id, requested, available);
   e.metadata["map_id"] = map_id;
   e.metadata["requested_version"] = std::to_string(requested);
   e.metadata["available_version"] = std::to_string(available);
@@ -162,12 +163,12 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
       const std::vector<int32_t> near = graph.Nearest(p, 1);
       const double d = near.empty() ? INFINITY : graph.DistanceTo(near[0], p);
       if (d > config_.forecast_policy.max_lane_distance) {
-        late_skips.push_back(
-            {scene.actor_of_track[track], v1::FORECAST_SKIP_REASON_OFF_MAP,
-             near.empty()
-                 ? absl::StrFormat("no lane within %.0f m", config_.forecast_policy.max_lane_distance)
-                 : absl::StrFormat("nearest lane is %.1f m away, more than %.1f m", d,
-                                   config_.forecast_policy.max_lane_distance)});
+        late_skips.push_back({scene.actor_of_track[track], v1::FORECAST_SKIP_REASON_OFF_MAP,
+                              near.empty()
+                                  ? absl::StrFormat("no lane within %.0f m",
+                                                    config_.forecast_policy.max_lane_distance)
+                                  : absl::StrFormat("nearest lane is %.1f m away, more than %.1f m",
+                                                    d, config_.forecast_policy.max_lane_distance)});
       } else {
         targets.push_back(track);
       }
@@ -197,13 +198,13 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
         } else if (f.roi_nodes < config_.forecast_policy.min_lane_roi_segments) {
           late_skips.push_back(
               {actor, v1::FORECAST_SKIP_REASON_NO_LANE_ROI,
-               absl::StrFormat("LaneRoI too small: %d segments, fewer than min_lane_roi_segments %d",
-                               f.roi_nodes, config_.forecast_policy.min_lane_roi_segments)});
+               absl::StrFormat(
+                   "LaneRoI too small: %d segments, fewer than min_lane_roi_segments %d",
+                   f.roi_nodes, config_.forecast_policy.min_lane_roi_segments)});
         } else if (static_cast<int>(f.modes.size()) < num_modes) {
-          late_skips.push_back(
-              {actor, v1::FORECAST_SKIP_REASON_NO_LANE_ROI,
-               absl::StrFormat("LaneRoI too small: %d distinct goals for K = %d", f.modes.size(),
-                               num_modes)});
+          late_skips.push_back({actor, v1::FORECAST_SKIP_REASON_NO_LANE_ROI,
+                                absl::StrFormat("LaneRoI too small: %d distinct goals for K = %d",
+                                                f.modes.size(), num_modes)});
         } else {
           bool finite = true;
           for (const model::ModeForecast& m : f.modes) finite = finite && AllFinite(m);

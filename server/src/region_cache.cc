@@ -13,9 +13,9 @@ int64_t EstimateRegionBytes(const mapdb::RegionGraph& r) {
   bytes += n * 64;  // Packed R-tree nodes and values, roughly.
   for (const mapdb::RegionLane& lane : r.lanes()) {
     bytes += static_cast<int64_t>(sizeof(mapdb::RegionLane) + lane.source_id.capacity());
-    bytes += 4 * static_cast<int64_t>(lane.segments.size() + lane.successors.size() +
-                                      lane.predecessors.size() + lane.left.size() +
-                                      lane.right.size());
+    bytes +=
+        4 * static_cast<int64_t>(lane.segments.size() + lane.successors.size() +
+                                 lane.predecessors.size() + lane.left.size() + lane.right.size());
   }
   for (int k = 0; k < mapdb::kNumScales; ++k) {
     bytes += 8 * static_cast<int64_t>(r.pre(k).size() + r.suc(k).size());

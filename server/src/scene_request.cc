@@ -107,13 +107,20 @@ scenes::WindowTrack ResampleActor(const v1::Actor& actor, int64_t ref_us, const 
 
 scenes::ActorType ToScenesType(v1::ActorType type) {
   switch (type) {
-    case v1::ACTOR_TYPE_VEHICLE: return scenes::ActorType::kVehicle;
-    case v1::ACTOR_TYPE_PEDESTRIAN: return scenes::ActorType::kPedestrian;
-    case v1::ACTOR_TYPE_CYCLIST: return scenes::ActorType::kCyclist;
-    case v1::ACTOR_TYPE_MOTORCYCLIST: return scenes::ActorType::kMotorcyclist;
-    case v1::ACTOR_TYPE_BUS: return scenes::ActorType::kBus;
-    case v1::ACTOR_TYPE_TRUCK: return scenes::ActorType::kTruck;
-    default: return scenes::ActorType::kUnknown;
+    case v1::ACTOR_TYPE_VEHICLE:
+      return scenes::ActorType::kVehicle;
+    case v1::ACTOR_TYPE_PEDESTRIAN:
+      return scenes::ActorType::kPedestrian;
+    case v1::ACTOR_TYPE_CYCLIST:
+      return scenes::ActorType::kCyclist;
+    case v1::ACTOR_TYPE_MOTORCYCLIST:
+      return scenes::ActorType::kMotorcyclist;
+    case v1::ACTOR_TYPE_BUS:
+      return scenes::ActorType::kBus;
+    case v1::ACTOR_TYPE_TRUCK:
+      return scenes::ActorType::kTruck;
+    default:
+      return scenes::ActorType::kUnknown;
   }
 }
 

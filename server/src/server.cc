@@ -33,8 +33,7 @@ absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> Credentials(const TlsCo
     auto ca = ReadPem(tls.client_ca_file, "client CA");
     if (!ca.ok()) return ca.status();
     options.pem_root_certs = *ca;
-    options.client_certificate_request =
-        GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;
+    options.client_certificate_request = GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;
   }
   return grpc::SslServerCredentials(options);
 }
@@ -66,7 +65,8 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerConfig config, Start
     if (!probe) {
       return absl::NotFoundError(absl::StrFormat(
           "weights file %s does not exist: train a model (see docs/model.md) or pass "
-          "--weights PATH (or --model-repository DIR)", config.weights));
+          "--weights PATH (or --model-repository DIR)",
+          config.weights));
     }
   }
   auto credentials = Credentials(config.tls);
@@ -120,7 +120,8 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerConfig config, Start
     if (before) before();
     absl::Status s = raw->core_->Load();
     if (s.ok() && raw->core_->state() == v1::SERVING_STATE_SERVING) raw->SetHealth(true);
-    if (!s.ok()) LogEvent(LogLevel::kError, "load_failed", LogFields().Add("error", std::string(s.message())));
+    if (!s.ok())
+      LogEvent(LogLevel::kError, "load_failed", LogFields().Add("error", std::string(s.message())));
     std::lock_guard<std::mutex> lock(raw->mutex_);
     raw->load_status_ = s;
     raw->cv_.notify_all();
@@ -144,7 +145,8 @@ Server::~Server() {
 }
 
 std::string Server::address() const {
-  const std::string host = host_.empty() || host_ == "0.0.0.0" || host_ == "[::]" ? "127.0.0.1" : host_;
+  const std::string host =
+      host_.empty() || host_ == "0.0.0.0" || host_ == "[::]" ? "127.0.0.1" : host_;
   return absl::StrFormat("%s:%d", host, port_);
 }
 
@@ -185,8 +187,8 @@ void Server::Drain() {
                .Add("busy_calls", core_->busy_calls.load())
                .Add("open_streams", core_->open_streams.load()));
   forecaster_->Drain();
-  const auto timeout = std::chrono::milliseconds(
-      static_cast<int64_t>(core_->config().drain_timeout_seconds * 1000));
+  const auto timeout =
+      std::chrono::milliseconds(static_cast<int64_t>(core_->config().drain_timeout_seconds * 1000));
   const bool idle = core_->WaitIdle(timeout);
   // Whatever still runs is cancelled by the listener's shutdown deadline.
   grpc_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(1));
@@ -195,10 +197,10 @@ void Server::Drain() {
   LogEvent(LogLevel::kInfo, "stopped",
            LogFields()
                .Add("drained_cleanly", idle)
-               .Add("drain_ms", static_cast<int64_t>(
-                                    std::chrono::duration_cast<std::chrono::milliseconds>(
-                                        std::chrono::steady_clock::now() - started)
-                                        .count())));
+               .Add("drain_ms",
+                    static_cast<int64_t>(std::chrono::duration_cast<std::chrono::milliseconds>(
+                                             std::chrono::steady_clock::now() - started)
+                                             .count())));
   std::lock_guard<std::mutex> lock(mutex_);
   drained_ = true;
   cv_.notify_all();

@@ -26,7 +26,8 @@ ServerCore::ServerCore(ServerConfig config)
       auth_(config_.auth_token, config_.read_only),
       start_time_(google::protobuf::util::TimeUtil::GetCurrentTime()),
       start_steady_(std::chrono::steady_clock::now()) {
-  stats_.AddGauge({"lanercnn_requests_in_flight", "Predict requests and stream ticks queued or running.",
+  stats_.AddGauge({"lanercnn_requests_in_flight",
+                   "Predict requests and stream ticks queued or running.",
                    [this] { return static_cast<double>(in_flight.load()); }});
   stats_.AddGauge({"lanercnn_open_streams", "Open PredictStream calls.",
                    [this] { return static_cast<double>(open_streams.load()); }});
@@ -38,17 +39,18 @@ ServerCore::ServerCore(ServerConfig config)
                    }});
   stats_.AddGauge({"lanercnn_serving_state", "1 starting, 2 serving, 3 draining.",
                    [this] { return static_cast<double>(state_.load()); }});
-  stats_.AddGauge({"lanercnn_region_cache_bytes", "Estimated bytes of cached map regions.",
-                   [this] { return loaded_.load() ? static_cast<double>(regions_->bytes()) : 0.0; }});
+  stats_.AddGauge({"lanercnn_region_cache_bytes", "Estimated bytes of cached map regions.", [this] {
+                     return loaded_.load() ? static_cast<double>(regions_->bytes()) : 0.0;
+                   }});
   stats_.AddGauge({"lanercnn_region_cache_entries", "Cached map regions.", [this] {
                      return loaded_.load() ? static_cast<double>(regions_->entries()) : 0.0;
                    }});
   stats_.AddGauge({"lanercnn_region_cache_hits_total", "Region lookups served from memory.",
                    [this] { return loaded_.load() ? static_cast<double>(regions_->hits()) : 0.0; },
                    true});
-  stats_.AddGauge({"lanercnn_region_cache_misses_total", "Region lookups loaded from the store.",
-                   [this] { return loaded_.load() ? static_cast<double>(regions_->misses()) : 0.0; },
-                   true});
+  stats_.AddGauge(
+      {"lanercnn_region_cache_misses_total", "Region lookups loaded from the store.",
+       [this] { return loaded_.load() ? static_cast<double>(regions_->misses()) : 0.0; }, true});
   stats_.AddGauge({"lanercnn_model_version", "Version of the model serving.", [this] {
                      const ModelPtr m = models_.Current();
                      return m ? static_cast<double>(m->info.version()) : 0.0;
@@ -64,23 +66,22 @@ absl::Status ServerCore::Load() {
   options.max_connections = std::max(8, plan_.workers + config_.map_workers + 2);
   auto store = mapdb::MapStore::Open(config_.store, options);
   if (!store.ok()) {
-    return absl::Status(store.status().code(), absl::StrFormat("cannot open map store %s: %s",
-                                                               config_.store,
-                                                               store.status().message()));
+    return absl::Status(
+        store.status().code(),
+        absl::StrFormat("cannot open map store %s: %s", config_.store, store.status().message()));
   }
   store_ = *std::move(store);
   catalog_ = std::make_unique<MapCatalog>(*store_, config_.map_refresh_interval_seconds);
-  regions_ = std::make_unique<RegionCache>(*store_, config_.region_cache_bytes,
-                                           config_.region_tile_m);
-  lanes_ = std::make_unique<LaneIndexCache>(*store_, std::max<int64_t>(config_.region_cache_bytes / 4,
-                                                                       int64_t{16} << 20));
+  regions_ =
+      std::make_unique<RegionCache>(*store_, config_.region_cache_bytes, config_.region_tile_m);
+  lanes_ = std::make_unique<LaneIndexCache>(
+      *store_, std::max<int64_t>(config_.region_cache_bytes / 4, int64_t{16} << 20));
   maps_ = std::make_unique<MapOps>(*store_, *catalog_, *regions_, *lanes_, config_.limits);
   predictor_ = std::make_unique<Predictor>(config_, *catalog_, *regions_, models_);
   const int engine_threads = plan_.engine_threads;
-  predict_pool_ = std::make_unique<WorkerPool>("predict", plan_.workers,
-                                               config_.limits.max_queue_depth, [engine_threads] {
-                                                 omp_set_num_threads(engine_threads);
-                                               });
+  predict_pool_ =
+      std::make_unique<WorkerPool>("predict", plan_.workers, config_.limits.max_queue_depth,
+                                   [engine_threads] { omp_set_num_threads(engine_threads); });
   map_pool_ = std::make_unique<WorkerPool>("map", config_.map_workers, -1);
 
   if (absl::Status s = models_.LoadInitial(); !s.ok()) return s;
@@ -101,7 +102,8 @@ absl::Status ServerCore::Load() {
 
 RpcError ServerCore::CheckAccepting() const {
   switch (state_.load()) {
-    case v1::SERVING_STATE_SERVING: return RpcError{};
+    case v1::SERVING_STATE_SERVING:
+      return RpcError{};
     case v1::SERVING_STATE_DRAINING:
       return Unavailable(v1::ERROR_REASON_DRAINING,
                          "the server is draining for shutdown; use another replica", 0.1);

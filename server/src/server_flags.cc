@@ -1,8 +1,7 @@
 #include "lanercnn/server/server_flags.h"
 
-#include <optional>
-
 #include <CLI/CLI.hpp>
+#include <optional>
 
 #include "absl/strings/str_format.h"
 #include "lanercnn/server/server_core.h"

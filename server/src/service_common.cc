@@ -2,7 +2,8 @@
 
 namespace lanercnn::server {
 
-std::chrono::steady_clock::time_point SteadyDeadline(std::chrono::system_clock::time_point deadline) {
+std::chrono::steady_clock::time_point SteadyDeadline(
+    std::chrono::system_clock::time_point deadline) {
   const auto now_sys = std::chrono::system_clock::now();
   const auto now = std::chrono::steady_clock::now();
   // gRPC reports "no deadline" as a far-future time point.
@@ -25,8 +26,8 @@ void FinishUnary(ServerCore& core, grpc::ServerUnaryReactor* reactor, const char
   const bool server_fault = error.code == grpc::StatusCode::INTERNAL ||
                             error.code == grpc::StatusCode::UNKNOWN ||
                             error.code == grpc::StatusCode::DATA_LOSS;
-  LogEvent(server_fault ? LogLevel::kError : (error.ok() ? LogLevel::kInfo : LogLevel::kWarn), "rpc",
-           fields);
+  LogEvent(server_fault ? LogLevel::kError : (error.ok() ? LogLevel::kInfo : LogLevel::kWarn),
+           "rpc", fields);
   reactor->Finish(error.ToGrpcStatus());
   core.busy_calls.fetch_sub(1);
 }

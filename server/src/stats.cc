@@ -56,8 +56,9 @@ double MethodStats::Quantile(double q) const {
 }
 
 Stats::Stats() {
-  for (const char* m : {"Predict", "PredictStream", "PredictStreamTick", "IngestMap", "ListMaps",
-                        "GetMap", "DeleteMap", "QueryLanes", "ReloadModel", "GetServerStatus", "Other"}) {
+  for (const char* m :
+       {"Predict", "PredictStream", "PredictStreamTick", "IngestMap", "ListMaps", "GetMap",
+        "DeleteMap", "QueryLanes", "ReloadModel", "GetServerStatus", "Other"}) {
     methods_[m] = std::make_unique<MethodStats>();
   }
 }
@@ -107,13 +108,14 @@ std::string Stats::RenderPrometheus() const {
     }
     out += absl::StrFormat("lanercnn_rpc_latency_seconds_sum{method=\"%s\"} %.6f\n", name,
                            m->sum_seconds());
-    out += absl::StrFormat("lanercnn_rpc_latency_seconds_count{method=\"%s\"} %d\n", name,
-                           c.back());
+    out +=
+        absl::StrFormat("lanercnn_rpc_latency_seconds_count{method=\"%s\"} %d\n", name, c.back());
   }
-  static const char* const kStages[6] = {"queue", "region_load", "lane_roi",
-                                         "features", "network", "decode"};
-  out += "# HELP lanercnn_predict_stage_seconds_total Time spent per pipeline stage, successful "
-         "predictions.\n";
+  static const char* const kStages[6] = {"queue",    "region_load", "lane_roi",
+                                         "features", "network",     "decode"};
+  out +=
+      "# HELP lanercnn_predict_stage_seconds_total Time spent per pipeline stage, successful "
+      "predictions.\n";
   out += "# TYPE lanercnn_predict_stage_seconds_total counter\n";
   for (int i = 0; i < 6; ++i) {
     out += absl::StrFormat("lanercnn_predict_stage_seconds_total{stage=\"%s\"} %.6f\n", kStages[i],

@@ -61,9 +61,7 @@ bool IsValidRequestId(std::string_view id) {
   return true;
 }
 
-bool IsValidActorId(std::string_view id) {
-  return !id.empty() && id.size() <= 64 && ValidUtf8(id);
-}
+bool IsValidActorId(std::string_view id) { return !id.empty() && id.size() <= 64 && ValidUtf8(id); }
 
 std::string ActorLabel(const v1::Actor& actor, int index) {
   if (IsValidActorId(actor.id())) return absl::StrFormat("actor '%s'", actor.id());
@@ -100,8 +98,8 @@ RpcError ValidatePredictRequest(const v1::PredictRequest& r, const ServerLimits&
     add("map_version", absl::StrFormat("must be >= 1 when set, got %d", r.map_version()));
   }
   if (r.num_modes() < 0 || r.num_modes() > max_modes) {
-    add("num_modes", absl::StrFormat("must be 0 (server default) or 1 to %d, got %d", max_modes,
-                                     r.num_modes()));
+    add("num_modes",
+        absl::StrFormat("must be 0 (server default) or 1 to %d, got %d", max_modes, r.num_modes()));
   }
   if (!IsValidRequestId(r.request_id())) {
     add("request_id", "must be at most 128 printable ASCII characters");
@@ -153,8 +151,10 @@ RpcError ValidatePredictRequest(const v1::PredictRequest& r, const ServerLimits&
     for (int k = 0; k < a.states_size(); ++k) {
       const v1::ActorState& s = a.states(k);
       const std::string sp = absl::StrFormat("%s.states[%d]", path, k);
-      if (!std::isfinite(s.x())) add(sp + ".x", absl::StrFormat("%s: x is %s", who, Describe(s.x())));
-      if (!std::isfinite(s.y())) add(sp + ".y", absl::StrFormat("%s: y is %s", who, Describe(s.y())));
+      if (!std::isfinite(s.x()))
+        add(sp + ".x", absl::StrFormat("%s: x is %s", who, Describe(s.x())));
+      if (!std::isfinite(s.y()))
+        add(sp + ".y", absl::StrFormat("%s: y is %s", who, Describe(s.y())));
       if (s.has_heading() && !std::isfinite(s.heading())) {
         add(sp + ".heading", absl::StrFormat("%s: heading is %s", who, Describe(s.heading())));
       }
@@ -171,18 +171,18 @@ RpcError ValidatePredictRequest(const v1::PredictRequest& r, const ServerLimits&
       if (k > 0) {
         const int64_t prev = a.states(k - 1).timestamp_us();
         if (s.timestamp_us() == prev) {
-          add(sp + ".timestamp_us",
-              absl::StrFormat("%s: timestamp %d repeats the previous state's", who, s.timestamp_us()));
+          add(sp + ".timestamp_us", absl::StrFormat("%s: timestamp %d repeats the previous state's",
+                                                    who, s.timestamp_us()));
         } else if (s.timestamp_us() < prev) {
           add(sp + ".timestamp_us",
               absl::StrFormat("%s: timestamp %d is before the previous state's %d (states must be "
-                              "sorted by increasing time)", who, s.timestamp_us(), prev));
+                              "sorted by increasing time)",
+                              who, s.timestamp_us(), prev));
         }
       }
       if (has_ref && any_state && s.timestamp_us() > ref) {
-        add(sp + ".timestamp_us",
-            absl::StrFormat("%s: timestamp %d is after reference_time_us %d", who, s.timestamp_us(),
-                            ref));
+        add(sp + ".timestamp_us", absl::StrFormat("%s: timestamp %d is after reference_time_us %d",
+                                                  who, s.timestamp_us(), ref));
       }
     }
   }
@@ -193,8 +193,8 @@ RpcError ValidatePredictRequest(const v1::PredictRequest& r, const ServerLimits&
     if (first_of_id.find(id) == first_of_id.end()) {
       add(path, absl::StrFormat("actor '%s': names no actor of the request", id));
     } else if (const auto [it, inserted] = target_seen.emplace(id, i); !inserted) {
-      add(path, absl::StrFormat("actor '%s': listed twice (also target_actor_ids[%d])", id,
-                                it->second));
+      add(path,
+          absl::StrFormat("actor '%s': listed twice (also target_actor_ids[%d])", id, it->second));
     }
   }
   if (e.violations.empty()) return RpcError{};

@@ -18,8 +18,8 @@ bool WorkerPool::TrySubmit(Job job) {
     if (stopping_) return false;
     if (max_queue_ >= 0 && static_cast<int>(jobs_.size()) >= max_queue_) {
       // A full queue still accepts work that an idle thread takes at once.
-      const int idle = static_cast<int>(threads_.size()) - running_.load() -
-                       static_cast<int>(jobs_.size());
+      const int idle =
+          static_cast<int>(threads_.size()) - running_.load() - static_cast<int>(jobs_.size());
       if (idle <= 0) return false;
     }
     jobs_.push_back(std::move(job));

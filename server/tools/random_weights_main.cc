@@ -12,8 +12,9 @@
 
 int main(int argc, char** argv) {
   if (argc < 2 || std::string(argv[1]) == "--help") {
-    std::fprintf(stderr, "usage: lanercnn-random-weights OUT.safetensors [--seed N]\n"
-                         "Random weights for tests and demos only: forecasts are meaningless.\n");
+    std::fprintf(stderr,
+                 "usage: lanercnn-random-weights OUT.safetensors [--seed N]\n"
+                 "Random weights for tests and demos only: forecasts are meaningless.\n");
     return 2;
   }
   uint32_t seed = 7;

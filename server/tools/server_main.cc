@@ -53,7 +53,8 @@ int main(int argc, char** argv) {
         s.Reload();
         continue;
       }
-      LogEvent(LogLevel::kInfo, "signal", LogFields().Add("signal", sig == SIGTERM ? "SIGTERM" : "SIGINT"));
+      LogEvent(LogLevel::kInfo, "signal",
+               LogFields().Add("signal", sig == SIGTERM ? "SIGTERM" : "SIGINT"));
       s.Drain();
       return;
     }

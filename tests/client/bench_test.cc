@@ -38,6 +38,17 @@ TEST(Bench, Reports) {
   EXPECT_EQ(j["concurrency"], 3);
   EXPECT_EQ(j["codes"]["OK"], 9);
   EXPECT_DOUBLE_EQ(j["latency_ms"]["p50"].get<double>(), 1.5);
+  EXPECT_EQ(text.find("engine p50"), std::string::npos) << "no OK answers, no server timings";
+  r.engine_p50_ms = 1.0;
+  r.server_total_p50_ms = 1.2;
+  for (const char* stage :
+       {"validation", "queue", "region_load", "lane_roi", "features", "network", "decode"}) {
+    r.stage_mean_ms[stage] = 0.1;
+  }
+  EXPECT_NE(FormatBenchResult(o, r).find("client p50 / engine p50 1.50"), std::string::npos)
+      << FormatBenchResult(o, r);
+  const nlohmann::json with_server = nlohmann::json::parse(BenchResultJson(o, r));
+  EXPECT_DOUBLE_EQ(with_server["server_ms"]["engine_p50"].get<double>(), 1.0);
   // No scenes: nothing is sent.
   EXPECT_EQ(RunBench(ClientOptions{}, BenchOptions{}).requests, 0);
 }

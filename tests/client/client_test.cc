@@ -59,7 +59,6 @@ TEST(Client, NoServerIsUnavailable) {
   EXPECT_EQ(missing.error.code, grpc::StatusCode::NOT_FOUND);
 }
 
-
 TEST(Client, UnreadableTlsFilesAreNamedBeforeAnyConnection) {
   EXPECT_TRUE(CheckOptionFiles(ClientOptions{}).ok());
   ClientOptions o;
@@ -70,7 +69,8 @@ TEST(Client, UnreadableTlsFilesAreNamedBeforeAnyConnection) {
   EXPECT_NE(e.message.find("/nonexistent/ca.pem"), std::string::npos) << e.message;
 
   ClientOptions half;
-  half.tls_cert_file = lanercnn::testing::SourcePath("client/examples/demo_intersection_scene.json").string();
+  half.tls_cert_file =
+      lanercnn::testing::SourcePath("client/examples/demo_intersection_scene.json").string();
   e = CheckOptionFiles(half);
   EXPECT_EQ(e.code, grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(e.message.find("go together"), std::string::npos) << e.message;

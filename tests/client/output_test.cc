@@ -49,7 +49,8 @@ TEST(Output, Table) {
   EXPECT_NE(t.find("veh-1"), std::string::npos) << t;
   EXPECT_NE(t.find("0.700"), std::string::npos);
   EXPECT_NE(t.find("30.00"), std::string::npos);  // End x.
-  EXPECT_NE(t.find("ped-2                skipped: actor_type_not_forecast"), std::string::npos) << t;
+  EXPECT_NE(t.find("ped-2                skipped: actor_type_not_forecast"), std::string::npos)
+      << t;
   EXPECT_NE(t.find("timings (ms)"), std::string::npos);
 }
 

@@ -50,8 +50,8 @@ TEST(SceneFile, TheDemoSceneIsTwentyStatesPerActor) {
 TEST(SceneFile, GzipFilesAreInflated) {
   const auto dir = testing::MakeTempDir("scene_gz");
   const std::string gz = (dir / "scene.json.gz").string();
-  const std::string cmd = "gzip -c " + SourcePath("client/examples/demo_intersection_scene.json").string() +
-                          " > " + gz;
+  const std::string cmd =
+      "gzip -c " + SourcePath("client/examples/demo_intersection_scene.json").string() + " > " + gz;
   ASSERT_EQ(std::system(cmd.c_str()), 0);
   auto r = ReadSceneFile(gz, {});
   ASSERT_TRUE(r.ok()) << r.status();
@@ -110,8 +110,8 @@ TEST(SceneFile, Errors) {
   EXPECT_FALSE(SceneToRequest("{broken", "x.json", {}).ok());
   EXPECT_FALSE(SceneToRequest("a,b,c\n1,2,3\n", "x.csv", {}).ok());
   EXPECT_FALSE(SceneToRequest("", "x.csv", {}).ok());
-  const auto no_map = SceneToRequest(
-      "track_id,timestamp_ms,agent_type,x,y\n1,100,car,0,0\n", "tracks.csv", {});
+  const auto no_map =
+      SceneToRequest("track_id,timestamp_ms,agent_type,x,y\n1,100,car,0,0\n", "tracks.csv", {});
   EXPECT_FALSE(no_map.ok());
   EXPECT_NE(no_map.status().message().find("--map-id"), std::string::npos);
   EXPECT_EQ(ActorTypeFromName("Truck"), v1::ACTOR_TYPE_TRUCK);

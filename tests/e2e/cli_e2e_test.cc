@@ -29,7 +29,8 @@ std::string Slurp(const std::filesystem::path& p) {
 int Sh(const std::string& command, std::string* out = nullptr) {
   const auto dir = MakeTempDir("cli_run");
   const std::string stdout_path = (dir / "stdout").string();
-  const int rc = std::system((command + " > " + stdout_path + " 2>" + (dir / "stderr").string()).c_str());
+  const int rc =
+      std::system((command + " > " + stdout_path + " 2>" + (dir / "stderr").string()).c_str());
   if (out != nullptr) *out = Slurp(stdout_path);
   if (rc != 0) {
     std::cerr << "command failed (" << rc << "): " << command << "\n"
@@ -104,14 +105,14 @@ TEST(CliE2E, ServerAndClientBinariesEndToEnd) {
     std::ofstream token((dir / "token").string());
     token << "tok-123\n";
   }
-  ServerProcess server(dir, {"--listen", "127.0.0.1:0", "--store", (dir / "maps.db").string(),
-                             "--weights", weights, "--workers", "2", "--engine-threads", "1",
-                             "--auth-token-file", (dir / "token").string(),
-                             "--metrics-listen", "127.0.0.1:0"});
+  ServerProcess server(
+      dir, {"--listen", "127.0.0.1:0", "--store", (dir / "maps.db").string(), "--weights", weights,
+            "--workers", "2", "--engine-threads", "1", "--auth-token-file",
+            (dir / "token").string(), "--metrics-listen", "127.0.0.1:0"});
   const std::string address = server.WaitForAddress();
   ASSERT_FALSE(address.empty());
-  const std::string client = std::string(LANERCNN_CLIENT_BIN) + " --server " + address +
-                             " --timeout 120";
+  const std::string client =
+      std::string(LANERCNN_CLIENT_BIN) + " --server " + address + " --timeout 120";
   const std::string with_token = client + " --token-file " + (dir / "token").string();
 
   ASSERT_EQ(Sh(client + " health --wait 600"), 0) << server.Log();
@@ -138,10 +139,13 @@ TEST(CliE2E, ServerAndClientBinariesEndToEnd) {
   EXPECT_NE(out.find("\"forecasts\""), std::string::npos);
   ASSERT_EQ(Sh(client + " status", &out), 0);
   EXPECT_NE(out.find("SERVING_STATE_SERVING"), std::string::npos);
-  ASSERT_EQ(Sh(client + " bench " + DemoScenePath() + " --concurrency 2 --duration 1 --warmup 0",
-                &out),
-            0);
+  ASSERT_EQ(
+      Sh(client + " bench " + DemoScenePath() + " --concurrency 2 --duration 1 --warmup 0", &out),
+      0);
   EXPECT_NE(out.find("QPS"), std::string::npos) << out;
+  // The server's own stage timings come back with every OK answer.
+  EXPECT_NE(out.find("engine p50"), std::string::npos) << out;
+  EXPECT_NE(out.find(" network "), std::string::npos) << out;
   EXPECT_EQ(Sh(client + " predict " + DemoScenePath() + " --map-id nope"), 1);
 
   // SIGHUP reloads the weights file; the log says so.
@@ -162,7 +166,8 @@ TEST(CliE2E, ServerWithoutWeightsExitsWithAClearMessage) {
   ServerProcess server(dir, {"--listen", "127.0.0.1:0", "--store", (dir / "maps.db").string(),
                              "--weights", (dir / "none.safetensors").string()});
   EXPECT_EQ(server.Wait(), 1);
-  EXPECT_NE(server.Log().find("none.safetensors does not exist"), std::string::npos) << server.Log();
+  EXPECT_NE(server.Log().find("none.safetensors does not exist"), std::string::npos)
+      << server.Log();
 }
 
 }  // namespace

@@ -137,8 +137,7 @@ TEST(MapServiceE2E, IngestListInfoLanesDelete) {
   EXPECT_EQ(conflict.error.reason(), "ERROR_REASON_VERSION_CONFLICT");
   v1::IngestMapHeader must_be_new = Header("demo_intersection", "demo_intersection.osm");
   must_be_new.set_expected_version(0);
-  EXPECT_EQ(c.IngestMap(must_be_new, ReadAll(DemoMapPath())).error.code,
-            grpc::StatusCode::ABORTED);
+  EXPECT_EQ(c.IngestMap(must_be_new, ReadAll(DemoMapPath())).error.code, grpc::StatusCode::ABORTED);
   auto deleted = c.DeleteMap("demo_intersection", 2);
   ASSERT_TRUE(deleted.ok()) << deleted.error.ToString();
   EXPECT_EQ(deleted.value.deleted_version(), 2);

@@ -120,7 +120,8 @@ TEST_F(PredictE2E, NumModesAndTargetsAreRespected) {
 
 TEST_F(PredictE2E, ActorNearButOffTheRoadIsSkipped) {
   v1::PredictRequest request = DemoRequest();
-  for (auto& s : *request.mutable_actors(0)->mutable_states()) s.set_y(s.y() - 40.0);  // In a field.
+  for (auto& s : *request.mutable_actors(0)->mutable_states())
+    s.set_y(s.y() - 40.0);  // In a field.
   auto r = client().Predict(request);
   ASSERT_TRUE(r.ok()) << r.error.ToString();
   bool found = false;
@@ -151,10 +152,13 @@ TEST_F(PredictE2E, EveryBadInputGetsItsCodeAndTheServerKeepsServing) {
   const std::vector<BadCase> cases = {
       {"NaN", [](v1::PredictRequest& r) { r.mutable_actors(0)->mutable_states(3)->set_x(NAN); },
        grpc::StatusCode::INVALID_ARGUMENT, "actors[0].states[3].x", "actor 'car-east': x is NaN"},
-      {"inf", [](v1::PredictRequest& r) { r.mutable_actors(1)->mutable_states(0)->set_y(INFINITY); },
+      {"inf",
+       [](v1::PredictRequest& r) { r.mutable_actors(1)->mutable_states(0)->set_y(INFINITY); },
        grpc::StatusCode::INVALID_ARGUMENT, "actors[1].states[0].y", "actor 'car-north'"},
       {"inf heading",
-       [](v1::PredictRequest& r) { r.mutable_actors(0)->mutable_states(2)->set_heading(-INFINITY); },
+       [](v1::PredictRequest& r) {
+         r.mutable_actors(0)->mutable_states(2)->set_heading(-INFINITY);
+       },
        grpc::StatusCode::INVALID_ARGUMENT, "actors[0].states[2].heading", "-inf"},
       {"duplicate id", [](v1::PredictRequest& r) { r.mutable_actors(1)->set_id("car-east"); },
        grpc::StatusCode::INVALID_ARGUMENT, "actors[1].id", "duplicate"},
@@ -166,7 +170,8 @@ TEST_F(PredictE2E, EveryBadInputGetsItsCodeAndTheServerKeepsServing) {
        grpc::StatusCode::INVALID_ARGUMENT, "actors[2].states[5].timestamp_us", "actor 'car-west'"},
       {"repeated timestamp",
        [](v1::PredictRequest& r) {
-         r.mutable_actors(0)->mutable_states(6)->set_timestamp_us(r.actors(0).states(5).timestamp_us());
+         r.mutable_actors(0)->mutable_states(6)->set_timestamp_us(
+             r.actors(0).states(5).timestamp_us());
        },
        grpc::StatusCode::INVALID_ARGUMENT, "actors[0].states[6].timestamp_us", "repeats"},
       {"empty history", [](v1::PredictRequest& r) { r.mutable_actors(3)->clear_states(); },

@@ -12,9 +12,10 @@ TEST(TlsE2E, TlsClientsWorkAndPlaintextClientsDoNot) {
   if (std::system("openssl version > /dev/null 2>&1") != 0) GTEST_SKIP() << "no openssl command";
   const auto dir = MakeTempDir("tls_e2e");
   const std::string key = (dir / "key.pem").string(), cert = (dir / "cert.pem").string();
-  const std::string make = "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost "
-                           "-addext subjectAltName=DNS:localhost,IP:127.0.0.1 -keyout " +
-                           key + " -out " + cert + " > /dev/null 2>&1";
+  const std::string make =
+      "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost "
+      "-addext subjectAltName=DNS:localhost,IP:127.0.0.1 -keyout " +
+      key + " -out " + cert + " > /dev/null 2>&1";
   ASSERT_EQ(std::system(make.c_str()), 0);
   server::ServerConfig config = TestConfig(dir);
   config.tls.cert_file = cert;

@@ -27,7 +27,9 @@ TEST(Config, JsonKeysApplyNestedAndFlat) {
     "forecast_policy": {"forecast_actor_types": ["vehicle", "ACTOR_TYPE_CYCLIST"],
                         "skip_stationary": true},
     "tls": {"cert_file": "c.pem", "key_file": "k.pem"}
-  })", c).ok());
+  })",
+                              c)
+                  .ok());
   EXPECT_EQ(c.listen, "0.0.0.0:6000");
   EXPECT_EQ(c.store, "/data/maps.db");
   EXPECT_EQ(c.workers, 3);
@@ -44,9 +46,7 @@ TEST(Config, JsonKeysApplyNestedAndFlat) {
 
 TEST(Config, MistakesAreNamed) {
   ServerConfig c;
-  auto message = [&](const char* json) {
-    return std::string(ParseConfigJson(json, c).message());
-  };
+  auto message = [&](const char* json) { return std::string(ParseConfigJson(json, c).message()); };
   EXPECT_NE(message(R"({"wokers": 2})").find("wokers: unknown key"), std::string::npos);
   EXPECT_NE(message(R"({"limits": {"max_actors": 2}})").find("limits.max_actors"),
             std::string::npos);
@@ -65,15 +65,18 @@ TEST(Config, RangesAreChecked) {
     mutate(c);
     return std::string(ValidateConfig(c).message());
   };
-  EXPECT_NE(invalid([](ServerConfig& c) { c.listen = "nowhere"; }).find("listen"), std::string::npos);
-  EXPECT_NE(invalid([](ServerConfig& c) { c.limits.default_num_modes = 7; }).find("default_num_modes"),
+  EXPECT_NE(invalid([](ServerConfig& c) { c.listen = "nowhere"; }).find("listen"),
             std::string::npos);
+  EXPECT_NE(
+      invalid([](ServerConfig& c) { c.limits.default_num_modes = 7; }).find("default_num_modes"),
+      std::string::npos);
   EXPECT_NE(invalid([](ServerConfig& c) { c.tls.cert_file = "c"; }).find("tls.key_file"),
             std::string::npos);
   EXPECT_NE(invalid([](ServerConfig& c) { c.log_format = "xml"; }).find("log_format"),
             std::string::npos);
-  EXPECT_NE(invalid([](ServerConfig& c) { c.limits.max_pending_stream_ticks = 0; })
-                .find("max_pending_stream_ticks"),
+  EXPECT_NE(invalid([](ServerConfig& c) {
+              c.limits.max_pending_stream_ticks = 0;
+            }).find("max_pending_stream_ticks"),
             std::string::npos);
 }
 

@@ -18,8 +18,8 @@ bool Unpack(const google::rpc::Status& s, T& out) {
 }
 
 TEST(Errors, InvalidArgumentCarriesBadRequestAndErrorInfo) {
-  const RpcError e = InvalidArgument({{"actors[3].states[7].x", "actor 'veh-17': x is NaN"},
-                                      {"num_modes", "got 9"}});
+  const RpcError e = InvalidArgument(
+      {{"actors[3].states[7].x", "actor 'veh-17': x is NaN"}, {"num_modes", "got 9"}});
   EXPECT_EQ(e.code, grpc::StatusCode::INVALID_ARGUMENT);
   const google::rpc::Status s = e.ToRpcStatus();
   EXPECT_EQ(s.code(), 3);
@@ -42,9 +42,9 @@ TEST(Errors, InvalidArgumentCarriesBadRequestAndErrorInfo) {
 
 TEST(Errors, EachKindHasItsDetails) {
   google::rpc::QuotaFailure quota;
-  EXPECT_TRUE(Unpack(LimitExceeded("max_actors_per_request", 512, 600, "actors", "600 actors")
-                         .ToRpcStatus(),
-                     quota));
+  EXPECT_TRUE(Unpack(
+      LimitExceeded("max_actors_per_request", 512, 600, "actors", "600 actors").ToRpcStatus(),
+      quota));
   EXPECT_EQ(quota.violations(0).subject(), "max_actors_per_request");
   google::rpc::ResourceInfo resource;
   EXPECT_TRUE(Unpack(MapNotFound("x").ToRpcStatus(), resource));

@@ -10,7 +10,11 @@ namespace {
 
 TEST(Logging, TextAndJson) {
   LogFields f;
-  f.Add("request_id", "abc").Add("error", "x is \"NaN\"").Add("n", 3).Add("ms", 1.5).Add("ok", true);
+  f.Add("request_id", "abc")
+      .Add("error", "x is \"NaN\"")
+      .Add("n", 3)
+      .Add("ms", 1.5)
+      .Add("ok", true);
   EXPECT_EQ(f.Text(), "request_id=abc error=\"x is \\\"NaN\\\"\" n=3 ms=1.5 ok=true");
   const nlohmann::json j = nlohmann::json::parse("{" + f.JsonMembers() + "}");
   EXPECT_EQ(j["request_id"], "abc");

@@ -6,7 +6,6 @@
 #include <cmath>
 
 #include "absl/strings/str_format.h"
-
 #include "server/server_test_support.h"
 
 namespace lanercnn::server {

@@ -51,7 +51,7 @@ TEST(SceneRequest, TheDefaultReferenceIsTheLatestStateAndEarlyStepsAreMasked) {
   v1::PredictRequest r;
   r.set_map_id("m");
   *r.add_actors() = Track("a", v1::ACTOR_TYPE_VEHICLE, 0, 100'000, 5, 10.0);  // 0 .. 0.4 s.
-  *r.add_actors() = Track("b", v1::ACTOR_TYPE_BUS, 0, 100'000, 8, 1.0);      // 0 .. 0.7 s.
+  *r.add_actors() = Track("b", v1::ACTOR_TYPE_BUS, 0, 100'000, 8, 1.0);       // 0 .. 0.7 s.
   const SceneRequest s = BuildSceneRequest(r, ForecastPolicy{}, GridSpec{});
   EXPECT_EQ(s.reference_time_us, 700'000);
   // "a" was last seen 300 ms before the reference: stale, not a window track.

@@ -28,7 +28,8 @@ inline void WriteWeights(const std::string& path, uint32_t seed = 7) {
 inline int64_t IngestDemo(mapdb::MapStore& store, const std::string& map_id = "demo") {
   auto bytes = mapdb::ReadFile(SourcePath("data/demo_intersection.osm").string());
   EXPECT_TRUE(bytes.ok());
-  auto graph = mapdb::ImportMap(*bytes, "demo_intersection.osm", mapdb::MapFormat::kUnspecified, {});
+  auto graph =
+      mapdb::ImportMap(*bytes, "demo_intersection.osm", mapdb::MapFormat::kUnspecified, {});
   EXPECT_TRUE(graph.ok()) << graph.status();
   mapdb::IngestRequest req;
   req.map_id = map_id;

@@ -34,7 +34,8 @@ TEST(Stats, PrometheusText) {
   s.RecordStages(1, 2, 3, 4, 5, 6);
   const std::string text = s.RenderPrometheus();
   EXPECT_NE(text.find("lanercnn_rpc_requests_total{method=\"Predict\",code=\"OK\"} 1"),
-            std::string::npos) << text;
+            std::string::npos)
+      << text;
   EXPECT_NE(text.find("code=\"RESOURCE_EXHAUSTED\"} 1"), std::string::npos);
   EXPECT_NE(text.find("lanercnn_rpc_latency_seconds_bucket{method=\"Predict\",le=\"+Inf\"} 2"),
             std::string::npos);

@@ -4,7 +4,10 @@
 // scene set, each thread starting at a different scene) for `duration`
 // seconds, sharing one channel (or one channel per thread). Reported: requests
 // completed, QPS, latency p50/p90/p99/max (client-side, whole call) and the
-// count per status code.
+// count per status code. From the OK responses' StageTimings also the
+// server's own view: p50 of its total time and of the engine's part
+// (LaneRoI + features + network + decode), and the mean of every stage, so
+// one run gives the serving overhead (client p50 / engine p50).
 #ifndef LANERCNN_CLIENT_BENCH_H_
 #define LANERCNN_CLIENT_BENCH_H_
 
@@ -32,6 +35,9 @@ struct BenchResult {
   double p50_ms = 0, p90_ms = 0, p99_ms = 0, max_ms = 0, mean_ms = 0;
   std::map<std::string, int64_t> by_code;  // "OK", "RESOURCE_EXHAUSTED", ...
   int64_t forecasts = 0;                   // Actors forecast in OK responses.
+  // Server-reported, OK responses only (ms).
+  double server_total_p50_ms = 0, engine_p50_ms = 0;
+  std::map<std::string, double> stage_mean_ms;  // "queue", "region_load", ..., "decode".
 };
 
 BenchResult RunBench(const ClientOptions& client_options, const BenchOptions& options);

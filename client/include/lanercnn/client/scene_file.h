@@ -36,7 +36,7 @@ struct SceneFileOptions {
                                             // unless the parent folder names the location).
   std::optional<double> at;                 // Present time, seconds.
   double history_seconds = 2.0;
-  bool focal_only = false;                  // Targets = the file's focal actors.
+  bool focal_only = false;  // Targets = the file's focal actors.
 };
 
 // `text` is the file's content, `path` its name (for errors and defaults).

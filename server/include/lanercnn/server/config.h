@@ -68,12 +68,12 @@ struct ServerConfig {
   int engine_threads = 0;  // OpenMP threads per request; 0: max(1, cores / workers).
   int map_workers = 2;     // Threads for MapService and Admin work.
   int64_t region_cache_bytes = int64_t{256} << 20;
-  double region_tile_m = 50.0;  // Region boxes are snapped outward to this grid.
+  double region_tile_m = 50.0;                // Region boxes are snapped outward to this grid.
   double map_refresh_interval_seconds = 0.0;  // 0: ask the store on every request.
   std::string auth_token;       // Bearer token for writes; never put in a config file.
   std::string auth_token_file;  // File whose first line is the token.
   TlsConfig tls;
-  std::string metrics_listen;   // host:port of the Prometheus /metrics endpoint; empty: off.
+  std::string metrics_listen;  // host:port of the Prometheus /metrics endpoint; empty: off.
   double drain_timeout_seconds = 30.0;
   std::string log_level = "info";   // trace, debug, info, warn, error, off.
   std::string log_format = "text";  // text or json (one object per line).

@@ -30,8 +30,9 @@ inline constexpr char kErrorDomain[] = "lanercnn.v1";
 inline constexpr int kMaxFieldViolations = 100;
 
 struct FieldViolation {
-  std::string field;        // Path from the request root: "actors[3].states[7].x".
-  std::string description;  // Starts with the actor ("actor 'veh-17': x is NaN") where there is one.
+  std::string field;  // Path from the request root: "actors[3].states[7].x".
+  std::string
+      description;  // Starts with the actor ("actor 'veh-17': x is NaN") where there is one.
 };
 
 struct RpcError {
@@ -43,9 +44,9 @@ struct RpcError {
   int64_t omitted_violations = 0;               // Found but not listed.
   std::string quota_subject;                    // QuotaFailure: the ServerLimits field.
   std::string quota_description;
-  std::string resource_type;                    // ResourceInfo (NOT_FOUND).
+  std::string resource_type;  // ResourceInfo (NOT_FOUND).
   std::string resource_name;
-  double retry_delay_seconds = -1;              // RetryInfo when >= 0.
+  double retry_delay_seconds = -1;  // RetryInfo when >= 0.
 
   bool ok() const { return code == grpc::StatusCode::OK; }
 

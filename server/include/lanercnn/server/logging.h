@@ -22,9 +22,13 @@ enum class LogLevel { kDebug, kInfo, kWarn, kError };
 class LogFields {
  public:
   LogFields& Add(std::string key, std::string value);
-  LogFields& Add(std::string key, const char* value) { return Add(std::move(key), std::string(value)); }
+  LogFields& Add(std::string key, const char* value) {
+    return Add(std::move(key), std::string(value));
+  }
   LogFields& Add(std::string key, int64_t value);
-  LogFields& Add(std::string key, int value) { return Add(std::move(key), static_cast<int64_t>(value)); }
+  LogFields& Add(std::string key, int value) {
+    return Add(std::move(key), static_cast<int64_t>(value));
+  }
   LogFields& Add(std::string key, double value);
   LogFields& Add(std::string key, bool value);
 

@@ -70,8 +70,8 @@ class ModelRegistry {
  private:
   // The weights path of `version` (unset: highest) or NOT_FOUND.
   absl::StatusOr<std::pair<int64_t, std::string>> Resolve(std::optional<int64_t> version) const;
-  absl::StatusOr<ModelPtr> LoadAndWarm(int64_t version, const std::string& path,
-                                       double* load_s, double* warm_s) const;
+  absl::StatusOr<ModelPtr> LoadAndWarm(int64_t version, const std::string& path, double* load_s,
+                                       double* warm_s) const;
 
   Options options_;
   std::atomic<ModelPtr> current_;

@@ -34,12 +34,12 @@ namespace lanercnn::server {
 using SteadyTime = std::chrono::steady_clock::time_point;
 
 struct PredictContext {
-  SteadyTime received;                   // When the server got the request.
-  SteadyTime enqueued;                   // When it was queued for a worker.
+  SteadyTime received;  // When the server got the request.
+  SteadyTime enqueued;  // When it was queued for a worker.
   SteadyTime deadline = SteadyTime::max();
-  std::function<bool()> cancelled;       // May be empty.
+  std::function<bool()> cancelled;  // May be empty.
   int64_t validation_us = 0;
-  std::string request_id;                // Effective id (the request's or generated).
+  std::string request_id;  // Effective id (the request's or generated).
 };
 
 // What the pipeline did, for logs and stats (also on failure).

@@ -79,7 +79,7 @@ class RegionCache {
   using Loaded = absl::StatusOr<RegionPtr>;
   struct Entry {
     std::shared_future<Loaded> future;
-    int64_t bytes = 0;      // 0 while loading.
+    int64_t bytes = 0;  // 0 while loading.
     bool ready = false;
     std::list<Key>::iterator lru;
   };

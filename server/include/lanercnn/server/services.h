@@ -86,7 +86,8 @@ class AdminService final : public v1::Admin::CallbackService {
 };
 
 // The steady-clock time of a gRPC deadline (max() when there is none).
-std::chrono::steady_clock::time_point SteadyDeadline(std::chrono::system_clock::time_point deadline);
+std::chrono::steady_clock::time_point SteadyDeadline(
+    std::chrono::system_clock::time_point deadline);
 
 // Finishes a unary call: records stats, logs, releases the busy count.
 void FinishUnary(ServerCore& core, grpc::ServerUnaryReactor* reactor, const char* method,
