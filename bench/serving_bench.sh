@@ -1,0 +1,87 @@
+#!/usr/bin/env bash
+# Serving benchmark: lanercnn-server on loopback under `lanercnn-client bench`
+# (closed loop), for two scenes — the demo scene (4 forecast actors on the
+# demo map) and the first window of the INTERACTION val recording
+# DR_USA_Intersection_MA/vehicle_tracks_003 (real tracks on its real map,
+# read from $LANERCNN_DATA) — and three server
+# shapes: 1 worker x 2 engine threads, 1 worker x 1 thread, 2 workers x 1
+# thread. Every row comes from one run of this script; compare rows, not runs.
+#
+# Columns: QPS, client latency p50/p99, the server's engine time p50 (LaneRoI
+# + features + network + decode, reported in each response) and their ratio
+# (client p50 / engine p50: validation, queueing, region load, gRPC and
+# (de)serialisation on top of the engine).
+#
+# Usage: bench/serving_bench.sh [--seconds S] [--port P]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+seconds=10
+port=50171
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --seconds) seconds="$2"; shift 2 ;;
+    --port) port="$2"; shift 2 ;;
+    *) echo "unknown option $1" >&2; exit 2 ;;
+  esac
+done
+data="${LANERCNN_DATA:-../shared/data}"
+ninja -C build lanercnn-map lanercnn-server lanercnn-client >/dev/null
+map_tool=build/mapdb/lanercnn-map
+client=build/client/lanercnn-client
+out=out/bench
+mkdir -p "$out"
+store="$out/serving.db"
+rm -f "$store" "$store-wal" "$store-shm"
+"$map_tool" ingest --db "$store" data/demo_intersection.osm >/dev/null 2>&1
+scenes=("demo:client/examples/demo_intersection_scene.json")
+ma_map="$data/interaction/maps/DR_USA_Intersection_MA.osm"
+ma_tracks="$data/interaction/recorded_trackfiles/DR_USA_Intersection_MA/vehicle_tracks_003.csv.gz"
+if [[ -f "$ma_map" && -f "$ma_tracks" ]]; then
+  "$map_tool" ingest --db "$store" "$ma_map" >/dev/null 2>&1
+  scenes+=("interaction_ma:$ma_tracks")
+else
+  echo "serving_bench: $data/interaction not found; the INTERACTION rows are skipped" >&2
+fi
+
+server_pid=""
+stop_server() {
+  if [[ -n "$server_pid" ]] && kill -0 "$server_pid" 2>/dev/null; then
+    kill -TERM "$server_pid"
+    wait "$server_pid" || true
+  fi
+  server_pid=""
+}
+trap stop_server EXIT
+
+echo "| scene | forecast actors | workers x engine threads | concurrency | QPS | p50 ms | p99 ms | engine p50 ms | p50 / engine | errors |"
+echo "|---|---:|---|---:|---:|---:|---:|---:|---:|---|"
+for shape in "1 2" "1 1" "2 1"; do
+  read -r workers threads <<<"$shape"
+  build/server/lanercnn-server --listen "127.0.0.1:$port" --store "$store" --read-only \
+    --weights models/lanercnn_interaction.safetensors --workers "$workers" \
+    --engine-threads "$threads" --log-level warn >"$out/serving_server.log" 2>&1 &
+  server_pid=$!
+  "$client" --server "127.0.0.1:$port" health --wait 120 >/dev/null
+  for entry in "${scenes[@]}"; do
+    name="${entry%%:*}"
+    file="${entry#*:}"
+    for concurrency in 1 $((workers * 2)); do
+      json="$out/serving_${name}_w${workers}t${threads}_c${concurrency}.json"
+      "$client" --server "127.0.0.1:$port" --timeout 30 bench "$file" \
+        --concurrency "$concurrency" --duration "$seconds" --warmup 2 --json >"$json"
+      python3 - "$json" "$name" "$workers" "$threads" "$concurrency" <<'EOF'
+import json, sys
+r = json.load(open(sys.argv[1]))
+name, workers, threads, c = sys.argv[2:6]
+lat = r["latency_ms"]
+eng = r["server_ms"]["engine_p50"]
+per_request = r["forecasts"] / max(1, r["codes"].get("OK", 0))
+errors = ", ".join(f"{k}={v}" for k, v in r["codes"].items() if k != "OK") or "none"
+ratio = lat["p50"] / eng if eng > 0 else float("nan")
+print(f"| {name} | {per_request:.0f} | {workers} x {threads} | {c} | {r['qps']:.1f} | "
+      f"{lat['p50']:.2f} | {lat['p99']:.2f} | {eng:.2f} | {ratio:.2f} | {errors} |")
+EOF
+    done
+  done
+  stop_server
+done
