@@ -1,9 +1,18 @@
+# One program per *_bench.cc. twin_bench (Eigen engine vs the libtorch twin)
+# needs the trainer and is built only with -DLANERCNN_BUILD_TRAINER=ON.
 file(GLOB _benches CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cc)
+if(NOT TARGET lanercnn_train)
+  list(FILTER _benches EXCLUDE REGEX "/twin_bench\\.cc$")
+endif()
 foreach(_b ${_benches})
   get_filename_component(_name ${_b} NAME_WE)
   add_executable(${_name} ${_b})
+  target_include_directories(${_name} PRIVATE ${CMAKE_SOURCE_DIR})
   target_link_libraries(${_name} PRIVATE lanercnn_model lanercnn_mapdb benchmark::benchmark)
   target_compile_definitions(${_name} PRIVATE
     LANERCNN_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     LANERCNN_DEFAULT_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
 endforeach()
+if(TARGET twin_bench)
+  target_link_libraries(twin_bench PRIVATE lanercnn_train)
+endif()

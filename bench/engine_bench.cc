@@ -1,9 +1,16 @@
 // LaneRCNN engine benchmarks on a real map and real tracks (skipped when the
-// shared data is absent):
-//   BM_Engine/<actors>   one Predict of a scene of 1, 8, 32 or 64 actors on
+// shared data is absent; bench/real_track_scenes.h builds the scenes):
+//   BM_Engine/<actors>   one Predict of a scene of 1 to 128 actors on
 //                        DR_USA_Intersection_MA (region preloaded), with the
 //                        per-stage times, the stacked node count, the FLOPs of
 //                        the network and the GFLOP/s it achieved
+//   BM_PredictFromStore/one_map, /all_maps  one Predict of the 32-actor scene
+//                        that loads its region from the store (the serving
+//                        path), on a store holding DR_USA_Intersection_MA alone
+//                        and on one holding every shared map (the files
+//                        scripts/ingest-shared-maps.sh ingests; the ingest runs
+//                        once per process and takes about a minute): region_ms
+//                        and the total should not grow with the store
 //   BM_EigenGemm/rows:R/threads:T  a plain Eigen GEMM of LaneConv's fused
 //                        shape (R x 15C times 15C x C) on T threads: the
 //                        practical ceiling for the GFLOP/s above (the 64-actor
@@ -13,141 +20,48 @@
 // Run: build/bench/engine_bench [--benchmark_filter=...] [--benchmark_repetitions=3]
 #include <benchmark/benchmark.h>
 
-#include <cstdlib>
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <memory>
-#include <numeric>
+#include <string>
+#include <vector>
 
+#include "absl/status/status.h"
+#include "bench/real_track_scenes.h"
 #include "lanercnn/mapdb/file_io.h"
 #include "lanercnn/mapdb/importer.h"
 #include "lanercnn/mapdb/map_store.h"
 #include "lanercnn/model/engine.h"
 #include "lanercnn/model/scene_input.h"
-#include "lanercnn/scenes/dataset.h"
-#include "lanercnn/scenes/windows.h"
 
 namespace lanercnn::model {
 namespace {
 
-std::filesystem::path DataDir() {
-  const char* env = std::getenv("LANERCNN_DATA");
-  return env && *env ? env : LANERCNN_DEFAULT_DATA;
-}
-
-constexpr const char* kMap = "DR_USA_Intersection_MA";
-
-// The map, its region around the scene, and scenes of real tracks: actors
-// are taken window after window of one recording (each track keeps its own
-// present-aligned steps), so a 64-actor scene is 64 real tracks on the map.
-struct Fixture {
-  std::string error;
-  std::unique_ptr<mapdb::MapStore> store;
-  std::vector<scenes::WindowTrack> tracks;
-  std::unique_ptr<Engine> engine;
-  std::string weights;
-
-  Fixture() {
-    const auto osm = DataDir() / "interaction/maps" / (std::string(kMap) + ".osm");
-    auto bytes = mapdb::ReadFile(osm.string());
-    if (!bytes.ok()) {
-      error = "shared data absent: " + osm.string();
-      return;
-    }
-    const auto db = std::filesystem::temp_directory_path() / "lanercnn_engine_bench.db";
-    for (const char* s : {"", "-wal", "-shm"}) std::filesystem::remove(db.string() + s);
-    auto store_or = mapdb::MapStore::Open(db.string());
-    auto graph = mapdb::ImportMap(*bytes, osm.string(), mapdb::MapFormat::kUnspecified, {});
-    if (!store_or.ok() || !graph.ok()) {
-      error = "cannot ingest " + osm.string();
-      return;
-    }
-    store = std::move(*store_or);
-    mapdb::IngestRequest req;
-    req.map_id = kMap;
-    req.source_name = osm.filename().string();
-    if (!store->Ingest(req, *graph).ok()) {
-      error = "ingest failed";
-      return;
-    }
-    auto recordings = scenes::ListRecordings(DataDir(), scenes::Source::kInteraction);
-    if (!recordings.ok()) {
-      error = "no INTERACTION recordings";
-      return;
-    }
-    for (const scenes::Recording& r : *recordings) {
-      if (r.map_id != kMap) continue;
-      auto read = scenes::LoadRecording(r);
-      if (!read.ok()) continue;
-      scenes::WindowOptions options;
-      options.stride_steps = 50;
-      for (const scenes::Window& w : scenes::MakeWindows(read->scene, options)) {
-        for (const scenes::WindowTrack& t : w.tracks) {
-          if (t.type == scenes::ActorType::kVehicle) tracks.push_back(t);
-          if (tracks.size() >= 64) break;
-        }
-        if (tracks.size() >= 64) break;
-      }
-      break;
-    }
-    if (tracks.size() < 64) {
-      error = "fewer than 64 vehicle tracks found";
-      return;
-    }
-    const std::string shipped =
-        std::string(LANERCNN_SOURCE_DIR) + "/models/lanercnn_interaction.safetensors";
-    if (std::filesystem::exists(shipped)) {
-      auto e = Engine::Load(shipped);
-      if (e.ok()) {
-        engine = std::make_unique<Engine>(*std::move(e));
-        weights = "shipped";
-      }
-    }
-    if (!engine) {
-      engine = std::make_unique<Engine>(NetworkWeights::Random(ModelConfig{}, 1));
-      weights = "random";
-    }
-  }
-
-  scenes::Window Scene(int actors) const {
-    scenes::Window w;
-    w.id = "bench";
-    w.map_id = kMap;
-    w.past_steps = 20;
-    w.future_steps = 30;
-    w.tracks.assign(tracks.begin(), tracks.begin() + actors);
-    w.target_indices.resize(actors);
-    std::iota(w.target_indices.begin(), w.target_indices.end(), 0);
-    return w;
-  }
-};
-
-Fixture& GetFixture() {
-  static Fixture* f = new Fixture();
-  return *f;
-}
+using bench::FirstTracks;
+using bench::kSceneMap;
+using bench::RealTrackScenes;
 
 void BM_Engine(benchmark::State& state) {
-  Fixture& f = GetFixture();
-  if (!f.error.empty()) {
-    state.SkipWithError(f.error.c_str());
-    return;
-  }
   const int actors = static_cast<int>(state.range(0));
-  const scenes::Window window = f.Scene(actors);
-  std::vector<int32_t> all(actors);
-  std::iota(all.begin(), all.end(), 0);
-  auto region = f.store->LoadRegion(kMap, SceneRegion(window, all, f.engine->config()));
+  const RealTrackScenes& real_scenes = RealTrackScenes::Get();
+  if (!real_scenes.SkipUnlessReady(state, actors)) return;
+  const Engine& engine = real_scenes.engine();
+  const scenes::Window window = real_scenes.Scene(actors);
+  const std::vector<int32_t> all = FirstTracks(actors);
+  auto region = real_scenes.LoadRegion(window);
   if (!region.ok()) {
     state.SkipWithError(std::string(region.status().message()).c_str());
     return;
   }
-  auto input = EncodeScene(*region, window, all, f.engine->config());
-  const double flops = input.ok() ? static_cast<double>(NetworkFlops(f.engine->config(), *input)) : 0;
+  auto input = EncodeScene(*region, window, all, engine.config());
+  const double flops = input.ok() ? static_cast<double>(NetworkFlops(engine.config(), *input)) : 0;
   StageTimings sum;
   int64_t runs = 0;
   int32_t nodes = 0, global = 0, context = 0;
   for (auto _ : state) {
-    auto p = f.engine->Predict(window, *region, all);
+    auto p = engine.Predict(window, *region, all);
     if (!p.ok()) {
       state.SkipWithError(std::string(p.status().message()).c_str());
       return;
@@ -171,9 +85,188 @@ void BM_Engine(benchmark::State& state) {
   state.counters["decode_ms"] = sum.decode_ms / n;
   state.counters["net_GFLOP"] = flops / 1e9;
   state.counters["net_GFLOPs"] = sum.network_ms > 0 ? flops / (1e6 * sum.network_ms / n) : 0;
-  state.SetLabel(f.weights + " weights");
+  state.SetLabel(real_scenes.weights_label() + " weights");
 }
-BENCHMARK(BM_Engine)->Arg(1)->Arg(8)->Arg(32)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Engine)
+    ->RangeMultiplier(2)
+    ->Range(1, bench::kMaxSceneActors)  // 1, 2, 4, ..., 128.
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+// The map files of the shared data that the importers accept: the files
+// scripts/ingest-shared-maps.sh ingests, in its order (sorted within each).
+std::vector<std::filesystem::path> SharedMapFiles(const std::filesystem::path& data) {
+  namespace fs = std::filesystem;
+  std::vector<fs::path> files;
+  // Files of `dir` named prefix*suffix, sorted; nothing when `dir` is absent.
+  const auto add = [&files](const fs::path& dir, const std::string& prefix,
+                            const std::string& suffix) {
+    std::vector<fs::path> found;
+    std::error_code ec;
+    for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+      const std::string name = it->path().filename().string();
+      if (it->is_regular_file() && name.size() >= prefix.size() + suffix.size() &&
+          name.starts_with(prefix) && name.ends_with(suffix)) {
+        found.push_back(it->path());
+      }
+    }
+    std::sort(found.begin(), found.end());
+    files.insert(files.end(), found.begin(), found.end());
+  };
+  // Sorted sub-folders of `dir` whose names start with `prefix`.
+  const auto folders = [](const fs::path& dir, const std::string& prefix) {
+    std::vector<fs::path> found;
+    std::error_code ec;
+    for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+      if (it->is_directory() && it->path().filename().string().starts_with(prefix)) {
+        found.push_back(it->path());
+      }
+    }
+    std::sort(found.begin(), found.end());
+    return found;
+  };
+  add(data / "interaction/maps", "", ".osm");
+  add(data / "lanelet2_example", "", ".osm");
+  for (const char* suffix : {".xml.gz", ".xml"}) {
+    for (const fs::path& d : folders(data, "commonroad_")) add(d, "", suffix);
+  }
+  for (const fs::path& d : folders(data / "argoverse2/forecasting", "")) {
+    add(d, "log_map_archive_", ".json");
+  }
+  for (const fs::path& d : folders(data / "argoverse2/sensor_logs", "")) {
+    add(d / "map", "log_map_archive_", ".json");
+  }
+  add(data / "argoverse1/map_centerlines", "", "_lane_centerlines.csv");
+  return files;
+}
+
+// One store holding every shared map under its file stem (the ids
+// lanercnn-map ingest gives), DR_USA_Intersection_MA among them. Built once
+// per process, on the first BM_PredictFromStore/all_maps.
+struct SharedMapsStore {
+  bench::TempStoreFile file{"shared_maps"};  // Declared first: outlives the store.
+  std::unique_ptr<mapdb::MapStore> store;
+  int failed_files = 0;
+  double ingest_seconds = 0.0;
+  std::string error;
+
+  SharedMapsStore() {
+    const std::vector<std::filesystem::path> files = SharedMapFiles(bench::DataDir());
+    if (files.empty()) {
+      error = "shared data absent: no map files under " + bench::DataDir().string();
+      return;
+    }
+    auto opened = mapdb::MapStore::Open(file.path());
+    if (!opened.ok()) {
+      error = "cannot open " + file.path() + ": " + std::string(opened.status().message());
+      return;
+    }
+    store = *std::move(opened);
+    std::fprintf(stderr, "engine_bench: ingesting %zu shared map files into %s ...\n", files.size(),
+                 file.path().c_str());
+    const auto start = std::chrono::steady_clock::now();
+    for (const std::filesystem::path& f : files) {
+      if (absl::Status s = IngestFile(f); !s.ok()) {
+        ++failed_files;
+        std::fprintf(stderr, "engine_bench: skipped %s: %s\n", f.c_str(),
+                     std::string(s.message()).c_str());
+      }
+    }
+    ingest_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::fprintf(stderr, "engine_bench: ingested %zu files (%d failed) in %.1f s\n", files.size(),
+                 failed_files, ingest_seconds);
+    if (!store->GetMap(kSceneMap).ok())
+      error = std::string(kSceneMap) + " missing from the shared maps";
+  }
+
+  // As lanercnn-map ingest does it: format detected, id = the file stem.
+  absl::Status IngestFile(const std::filesystem::path& f) {
+    auto bytes = mapdb::ReadFile(f.string());
+    if (!bytes.ok()) return bytes.status();
+    auto graph = mapdb::ImportMap(*bytes, f.string(), mapdb::MapFormat::kUnspecified, {});
+    if (!graph.ok()) return graph.status();
+    mapdb::IngestRequest request;
+    request.map_id = mapdb::FileStem(f.string());
+    request.format =
+        mapdb::DetectMapFormat(f.string(), *bytes).value_or(mapdb::MapFormat::kUnspecified);
+    request.source_name = f.filename().string();
+    return store->Ingest(request, *graph).status();
+  }
+};
+
+SharedMapsStore& GetSharedMapsStore() {
+  static SharedMapsStore shared;
+  return shared;
+}
+
+enum class StoreContents { kSceneMapOnly, kEverySharedMap };
+
+// The 32-actor scene through Predict(window, store, targets): the region is
+// loaded from the store on every call, as the server does on a cache miss.
+void BM_PredictFromStore(benchmark::State& state, StoreContents contents) {
+  constexpr int kActors = 32;
+  const RealTrackScenes& real_scenes = RealTrackScenes::Get();
+  if (!real_scenes.SkipUnlessReady(state, kActors)) return;
+  mapdb::MapStore* store = &real_scenes.store();
+  if (contents == StoreContents::kEverySharedMap) {
+    SharedMapsStore& shared = GetSharedMapsStore();
+    if (!shared.error.empty()) {
+      state.SkipWithError(shared.error.c_str());
+      return;
+    }
+    store = shared.store.get();
+    state.counters["failed_files"] = shared.failed_files;
+    state.counters["ingest_s"] = shared.ingest_seconds;
+  }
+  auto maps = store->ListMaps();
+  if (!maps.ok()) {
+    state.SkipWithError(std::string(maps.status().message()).c_str());
+    return;
+  }
+  int64_t segments = 0;
+  for (const mapdb::MapInfo& m : *maps) segments += m.segment_count;
+
+  const Engine& engine = real_scenes.engine();
+  const scenes::Window window = real_scenes.Scene(kActors);
+  const std::vector<int32_t> all = FirstTracks(kActors);
+  // One untimed call warms SQLite's page cache, as a serving process would be.
+  if (auto p = engine.Predict(window, *store, all); !p.ok()) {
+    state.SkipWithError(std::string(p.status().message()).c_str());
+    return;
+  }
+  StageTimings sum;
+  int64_t runs = 0;
+  for (auto _ : state) {
+    auto p = engine.Predict(window, *store, all);
+    if (!p.ok()) {
+      state.SkipWithError(std::string(p.status().message()).c_str());
+      return;
+    }
+    sum.region_ms += p->timings.region_ms;
+    sum.laneroi_ms += p->timings.laneroi_ms;
+    sum.features_ms += p->timings.features_ms;
+    sum.network_ms += p->timings.network_ms;
+    sum.decode_ms += p->timings.decode_ms;
+    ++runs;
+  }
+  const double n = static_cast<double>(runs);
+  state.counters["maps"] = static_cast<double>(maps->size());
+  state.counters["segments"] = static_cast<double>(segments);
+  state.counters["region_ms"] = sum.region_ms / n;
+  state.counters["laneroi_ms"] = sum.laneroi_ms / n;
+  state.counters["features_ms"] = sum.features_ms / n;
+  state.counters["network_ms"] = sum.network_ms / n;
+  state.counters["decode_ms"] = sum.decode_ms / n;
+  state.counters["total_ms"] = sum.total_ms() / n;
+  state.SetLabel(real_scenes.weights_label() + " weights");
+}
+BENCHMARK_CAPTURE(BM_PredictFromStore, one_map, StoreContents::kSceneMapOnly)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_PredictFromStore, all_maps, StoreContents::kEverySharedMap)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 void BM_EigenGemm(benchmark::State& state) {
   const ModelConfig c;

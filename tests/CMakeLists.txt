@@ -45,7 +45,8 @@ if(TARGET lanercnn_server AND TARGET lanercnn_client)
     get_filename_component(_name ${_t} NAME_WE)
     target_compile_definitions(e2e_${_name} PRIVATE
       LANERCNN_SERVER_BIN="$<TARGET_FILE:lanercnn-server>"
-      LANERCNN_CLIENT_BIN="$<TARGET_FILE:lanercnn-client>")
-    add_dependencies(e2e_${_name} lanercnn-server lanercnn-client)
+      LANERCNN_CLIENT_BIN="$<TARGET_FILE:lanercnn-client>"
+      LANERCNN_MAP_BIN="$<TARGET_FILE:lanercnn-map>")
+    add_dependencies(e2e_${_name} lanercnn-server lanercnn-client lanercnn-map)
   endforeach()
 endif()

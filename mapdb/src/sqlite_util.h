@@ -27,6 +27,16 @@ inline absl::Status Error(sqlite3* db, std::string_view what) {
     case SQLITE_AUTH: return absl::PermissionDeniedError(msg);
     case SQLITE_CORRUPT:
     case SQLITE_NOTADB: return absl::DataLossError(msg);
+    case SQLITE_IOERR:
+      // A failed write is most often a full disk or a file-size limit; the
+      // transaction is rolled back, so say that the store is unchanged.
+      if (code == SQLITE_IOERR_WRITE || code == SQLITE_IOERR_FSYNC ||
+          code == SQLITE_IOERR_TRUNCATE) {
+        return absl::ResourceExhaustedError(
+            msg + ": the store's file could not be written (disk full, file-size limit or failing "
+                  "device?); the transaction was rolled back");
+      }
+      return absl::InternalError(msg);
     default: return absl::InternalError(msg);
   }
 }

@@ -289,7 +289,11 @@ void ScenarioReader::ReadObstacle(const pugi::xml_node& obstacle) {
   // Only rectangles have a length and width; circles (SinD's pedestrians)
   // and polygons leave the size unset.
   if (const pugi::xml_node rect = obstacle.child("shape").child("rectangle")) {
-    for (auto [name, field] : {std::pair{"length", &actor.length}, std::pair{"width", &actor.width}}) {
+    for (const auto& size : {std::pair{"length", &actor.length}, std::pair{"width", &actor.width}}) {
+      // Plain names, not a structured binding: clang 14 (the fuzz build)
+      // cannot capture bindings in the lambda below.
+      const char* const name = size.first;
+      auto* const field = size.second;
       double v = 0;
       const pugi::xml_node n = rect.child(name);
       if (!n) continue;
