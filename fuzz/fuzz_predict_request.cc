@@ -65,7 +65,7 @@ Fixture& GetFixture() {
     auto info = (*store)->Ingest(request, *graph);
     if (!info.ok()) Die(std::string(info.status().message()));
     f->bounds = info->bbox;
-    auto region = (*store)->LoadRegion("demo", mapdb::RegionGraph::Around({0, 0}, 500));
+    auto region = (*store)->LoadRegion("demo", mapdb::Box2::Around({0, 0}, 500));
     if (!region.ok()) Die(std::string(region.status().message()));
     f->region = std::make_unique<mapdb::RegionGraph>(*std::move(region));
     store->reset();

@@ -4,23 +4,38 @@
 # the heads of the real shared files ($LANERCNN_DATA). Corpora, crash
 # artifacts and the summary live in out/fuzz/ (git-ignored; the shared data is
 # research-only and never enters the repository).
-# Usage: scripts/fuzz.sh [--seconds N] [--jobs J] [--no-install] [target-substring ...]
+# Usage: scripts/fuzz.sh [--seconds N] [--jobs J] [--ci] [--no-install] [target-substring ...]
+#   --ci  the CI budget: deterministic (libFuzzer -seed=1, a fixed number of
+#         runs per target, about 10 s each here), seeded from the project's own
+#         fixtures only, on a fresh corpus in out/fuzz-ci/ — so CI finds
+#         exactly what this command finds on any machine.
 # Exit status 1 when any target crashed, leaked or timed out.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=60
 jobs=1
 install=1
+ci=0
 filters=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --seconds) seconds="$2"; shift 2 ;;
     --jobs) jobs="$2"; shift 2 ;;
     --no-install) install=0; shift ;;
+    --ci) ci=1; shift ;;
     *) filters+=("$1"); shift ;;
   esac
 done
 data="${LANERCNN_DATA:-../shared/data}"
+# Runs per target in --ci mode (~10 s each on the 2-core development VM).
+declare -A ci_runs=(
+  [fuzz_map_argoverse1_csv]=100000 [fuzz_map_argoverse2_json]=3000
+  [fuzz_map_commonroad_xml]=50000 [fuzz_map_lanelet2_osm]=5000
+  [fuzz_predict_request]=100 [fuzz_safetensors]=20000
+  [fuzz_scenes_argoverse1]=5000 [fuzz_scenes_argoverse2]=30000
+  [fuzz_scenes_argoverse2_sensor]=20000 [fuzz_scenes_commonroad]=50000
+  [fuzz_scenes_interaction]=30000 [fuzz_scenes_scene_json]=50000
+)
 if [[ $install == 1 ]]; then scripts/install-deps.sh --fuzz; fi
 
 CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DLANERCNN_BUILD_FUZZERS=ON \
@@ -30,6 +45,11 @@ ninja -C build-fuzz lanercnn-client \
   $(ninja -C build-fuzz -t targets all | sed -n 's/^\(fuzz_[a-z0-9_]*\): .*/\1/p' | sort -u)
 
 out=out/fuzz
+if [[ $ci == 1 ]]; then
+  out=out/fuzz-ci
+  rm -rf "$out"
+  data=/nonexistent  # Fixtures only: the same seeds everywhere.
+fi
 mkdir -p "$out"
 # seed TARGET FILE...: copies files (the first 64 KiB of each) into the seed corpus.
 seed() {
@@ -45,14 +65,15 @@ seed() {
   done
 }
 shopt -s nullglob
+first() { ls "$@" 2>/dev/null | head -1; }
 seed fuzz_map_lanelet2_osm tests/fixtures/lanelet2/*.osm data/demo_intersection.osm "$data"/interaction/maps/DR_USA_Roundabout_FT.osm
-seed fuzz_map_commonroad_xml tests/fixtures/commonroad/*.xml $(ls "$data"/commonroad_ngsim/*.xml* 2>/dev/null | head -2)
-seed fuzz_map_argoverse2_json tests/fixtures/argoverse/*.json $(ls "$data"/argoverse2/forecasting/*/log_map_archive_*.json 2>/dev/null | head -1)
-seed fuzz_map_argoverse1_csv tests/fixtures/argoverse/*.csv
-seed fuzz_scenes_interaction tests/fixtures/scenes/interaction/*/*.csv $(ls "$data"/interaction/recorded_trackfiles/*/vehicle_tracks_000.csv 2>/dev/null | head -1)
-seed fuzz_scenes_commonroad tests/fixtures/scenes/commonroad/*.xml $(ls "$data"/commonroad_ngsim/*.xml* 2>/dev/null | head -1)
-seed fuzz_scenes_argoverse1 tests/fixtures/scenes/argoverse1/*.csv $(ls "$data"/argoverse1/forecasting/*.csv 2>/dev/null | head -1)
-seed fuzz_scenes_argoverse2 tests/fixtures/scenes/argoverse2/*/*.csv
+seed fuzz_map_commonroad_xml tests/fixtures/commonroad/*.xml $(first "$data"/commonroad_ngsim/*.xml*)
+seed fuzz_map_argoverse2_json tests/fixtures/argoverse/*.json $(first "$data"/argoverse2/forecasting/*/log_map_archive_*.json)
+seed fuzz_map_argoverse1_csv tests/fixtures/argoverse/*.csv $(first "$data"/argoverse1/map_centerlines/*.csv)
+seed fuzz_scenes_interaction tests/fixtures/scenes/interaction/*/*.csv $(first "$data"/interaction/recorded_trackfiles/*/vehicle_tracks_*.csv*)
+seed fuzz_scenes_commonroad tests/fixtures/scenes/commonroad/*.xml $(first "$data"/commonroad_ngsim/*.xml*)
+seed fuzz_scenes_argoverse1 tests/fixtures/scenes/argoverse1/*.csv $(first "$data"/argoverse1/forecasting/*.csv)
+seed fuzz_scenes_argoverse2 tests/fixtures/scenes/argoverse2/*/*.csv $(first "$data"/argoverse2/forecasting/*/scenario_*.csv)
 seed fuzz_scenes_argoverse2_sensor tests/fixtures/scenes/argoverse2_sensor/*/*.csv
 seed fuzz_scenes_scene_json tests/fixtures/scenes/json/*.json
 seed fuzz_safetensors $(ls models/*.safetensors 2>/dev/null | head -1)
@@ -77,16 +98,22 @@ for bin in build-fuzz/fuzz/fuzz_*; do
   mkdir -p "$out/corpus/$target" "$out/artifacts/$target" "$out/seeds/$target"
   log="$out/$target.log"
   set +e
-  "$bin" -max_total_time="$seconds" -max_len=65536 -rss_limit_mb=4096 -timeout=20 \
-    -jobs="$jobs" -workers="$jobs" -print_final_stats=1 \
+  started=$SECONDS
+  if [[ $ci == 1 ]]; then
+    budget=(-seed=1 -runs="${ci_runs[$target]:-10000}")
+  else
+    budget=(-max_total_time="$seconds" -jobs="$jobs" -workers="$jobs")
+  fi
+  "$bin" "${budget[@]}" -max_len=65536 -rss_limit_mb=4096 -timeout=20 -print_final_stats=1 \
     -artifact_prefix="$out/artifacts/$target/" "$out/corpus/$target" "$out/seeds/$target" > "$log" 2>&1
   rc=$?
+  elapsed=$((SECONDS - started))
   set -e
   runs="$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | awk '{s+=$2} END {print s+0}')"
   cov="$(grep -o 'cov: [0-9]*' "$log" | tail -1 | awk '{print $2}')"
   crashes="$(ls "$out/artifacts/$target" | wc -l)"
   corpus="$(ls "$out/corpus/$target" | wc -l)"
-  printf '| %s | %s | %s | %s | %s | %s |\n' "$target" "$seconds" "$runs" "${cov:-?}" "$corpus" "$crashes" >> "$summary"
+  printf '| %s | %s | %s | %s | %s | %s |\n' "$target" "$elapsed" "$runs" "${cov:-?}" "$corpus" "$crashes" >> "$summary"
   if [[ $rc != 0 || $crashes != 0 ]]; then
     echo "fuzz: $target found something (exit $rc): see $log and $out/artifacts/$target/" >&2
     status=1

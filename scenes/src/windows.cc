@@ -21,21 +21,29 @@ uint64_t Fnv1a(std::string_view s, uint64_t h = 1469598103934665603ull) {
   return h;
 }
 
-// One actor's states indexed by scene frame.
+// One actor's states indexed by scene frame, stored sparsely: a recording
+// whose timestamps jump (a corrupt row far in the future) must not allocate a
+// slot per frame of the jump.
 struct FramedTrack {
   const Actor* actor = nullptr;
-  int64_t first_frame = 0;
-  std::vector<const ActorState*> by_frame;  // nullptr where missing.
+  std::vector<std::pair<int64_t, const ActorState*>> frames;  // Ascending, unique.
 
   const ActorState* At(int64_t frame) const {
-    const int64_t i = frame - first_frame;
-    return i >= 0 && i < static_cast<int64_t>(by_frame.size()) ? by_frame[i] : nullptr;
+    auto it = std::lower_bound(frames.begin(), frames.end(), frame,
+                               [](const auto& e, int64_t f) { return e.first < f; });
+    return it != frames.end() && it->first == frame ? it->second : nullptr;
   }
-  bool ValidOver(int64_t from, int64_t to) const {
-    for (int64_t f = from; f <= to; ++f) {
-      if (At(f) == nullptr) return false;
+  // Maximal runs of consecutive frames, as [first, last].
+  std::vector<std::pair<int64_t, int64_t>> Runs() const {
+    std::vector<std::pair<int64_t, int64_t>> runs;
+    for (const auto& [f, s] : frames) {
+      if (!runs.empty() && runs.back().second + 1 == f) {
+        runs.back().second = f;
+      } else {
+        runs.emplace_back(f, f);
+      }
     }
-    return true;
+    return runs;
   }
 };
 
@@ -54,22 +62,25 @@ std::vector<Window> MakeWindows(const Scene& scene, const WindowOptions& options
   const double dt = options.dt;
   std::vector<FramedTrack> tracks;
   tracks.reserve(scene.actors.size());
-  int64_t last_frame = 0;
   for (const Actor& a : scene.actors) {
     FramedTrack ft;
     ft.actor = &a;
     for (const ActorState& s : a.states) {
       const double exact = (s.t - t0) / dt;
+      if (!std::isfinite(exact) || std::abs(exact) > 9e15) continue;  // Beyond int64 frames.
       const int64_t frame = std::llround(exact);
       if (std::abs(exact - static_cast<double>(frame)) > options.grid_tolerance) continue;
-      if (ft.by_frame.empty()) ft.first_frame = frame;
-      const int64_t i = frame - ft.first_frame;
-      if (i < 0) continue;
-      if (i >= static_cast<int64_t>(ft.by_frame.size())) ft.by_frame.resize(i + 1, nullptr);
-      if (ft.by_frame[i] == nullptr) ft.by_frame[i] = &s;
+      // States before the actor's first kept frame are out of order: dropped.
+      if (!ft.frames.empty() && frame < ft.frames.front().first) continue;
+      ft.frames.emplace_back(frame, &s);
     }
-    if (ft.by_frame.empty()) continue;
-    last_frame = std::max(last_frame, ft.first_frame + static_cast<int64_t>(ft.by_frame.size()) - 1);
+    if (ft.frames.empty()) continue;
+    // The first state of a frame wins (stable sort, then unique).
+    std::stable_sort(ft.frames.begin(), ft.frames.end(),
+                     [](const auto& x, const auto& y) { return x.first < y.first; });
+    ft.frames.erase(std::unique(ft.frames.begin(), ft.frames.end(),
+                                [](const auto& x, const auto& y) { return x.first == y.first; }),
+                    ft.frames.end());
     tracks.push_back(std::move(ft));
   }
 
@@ -91,9 +102,14 @@ std::vector<Window> MakeWindows(const Scene& scene, const WindowOptions& options
   for (size_t ti = 0; ti < tracks.size(); ++ti) {
     const FramedTrack& ft = tracks[ti];
     if (!is_target_kind(*ft.actor)) continue;
+    // Presents on the grid past - 1 + k * stride whose whole window lies in
+    // one run of consecutive frames.
     std::vector<int64_t> presents;
-    for (int64_t present = past - 1; present + future <= last_frame; present += options.stride_steps) {
-      if (ft.ValidOver(present - past + 1, present + future)) presents.push_back(present);
+    const int64_t stride = options.stride_steps;
+    for (const auto& [first, last] : ft.Runs()) {
+      const int64_t lowest = std::max<int64_t>(first + past - 1, past - 1);
+      int64_t present = past - 1 + ((lowest - (past - 1) + stride - 1) / stride) * stride;
+      for (; present + future <= last; present += stride) presents.push_back(present);
     }
     if (options.max_windows_per_track > 0 &&
         static_cast<int>(presents.size()) > options.max_windows_per_track) {

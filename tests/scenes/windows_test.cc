@@ -57,6 +57,40 @@ TEST(MakeWindowsTest, PresentsEveryStrideWithFullyObservedVehicleTargets) {
   EXPECT_TRUE(holey.steps[54 - 30].valid);
 }
 
+// Found by fuzz_scenes_interaction (and the Argoverse 2 readers): one state
+// with a timestamp far in the future made MakeWindows allocate a slot per
+// frame of the jump (terabytes) and walk every frame looking for presents.
+TEST(MakeWindowsTest, AHugeTimestampJumpCostsNothing) {
+  Scene s = MakeScene();
+  Actor jumper = Track("jumper", ActorType::kVehicle, 0, 60);
+  jumper.states.push_back({1e13, 0.0, 0.0, 0.0, 0.0, 0.0});   // 10^14 frames later.
+  jumper.states.push_back({1e300, 0.0, 0.0, 0.0, 0.0, 0.0});  // Beyond any int64 frame.
+  s.actors.push_back(jumper);
+  const std::vector<Window> w = MakeWindows(s, {});
+  // The same presents as without the jump; jumper is a target where 0..60 covers the window.
+  ASSERT_EQ(w.size(), 6u);
+  EXPECT_EQ(w.back().present_frame, 69);
+  int jumper_targets = 0;
+  for (const Window& win : w) {
+    for (int i : win.target_indices) jumper_targets += win.tracks[i].id == "jumper";
+  }
+  EXPECT_EQ(jumper_targets, 2) << "presents 19 and 29 (29 + 30 <= 60)";
+}
+
+TEST(MakeWindowsTest, WindowsNeverSpanAGapAndResumeAfterIt) {
+  Scene s;
+  s.recording_id = "gap";
+  s.actors.push_back(Track("car", ActorType::kVehicle, 0, 59));
+  Actor later = Track("car", ActorType::kVehicle, 1000, 1059);
+  s.actors[0].states.insert(s.actors[0].states.end(), later.states.begin(), later.states.end());
+  const std::vector<Window> w = MakeWindows(s, {});
+  std::vector<int64_t> presents;
+  for (const Window& win : w) presents.push_back(win.present_frame);
+  // Presents 19, 29 before the gap; on the same stride grid after it:
+  // 1019 + 30 <= 1059 and 1029 + 30 <= 1059.
+  EXPECT_THAT(presents, ::testing::ElementsAre(19, 29, 1019, 1029));
+}
+
 TEST(MakeWindowsTest, TrackStepsLineUpWithTheGrid) {
   const std::vector<Window> w = MakeWindows(MakeScene(), {});
   const WindowTrack& car = w[0].tracks[0];
