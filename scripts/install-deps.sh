@@ -20,7 +20,7 @@ PACKAGES=(
 for arg in "$@"; do
   case "$arg" in
     --trainer) PACKAGES+=(libtorch-dev libopenblas0-openmp) ;;
-    --fuzz) PACKAGES+=(clang libclang-rt-14-dev) ;;
+    --fuzz) PACKAGES+=(clang libclang-rt-14-dev libomp-14-dev) ;;
     *) echo "install-deps: unknown option $arg" >&2; exit 2 ;;
   esac
 done
