@@ -162,10 +162,13 @@ absl::StatusOr<std::vector<ActorForecast>> Decode(const NetworkWeights& weights,
     if (actor_of_track[track] >= 0) actors.push_back(actor_of_track[track]);
   }
   // Goals and proposals, actor by actor in parallel (each writes its own slot).
+  // A single actor runs on the calling thread: a parallel region for one
+  // item only adds the barrier, which on a busy machine waits for a thread
+  // the scheduler has not run yet (10+ ms measured for a 1-actor scene).
   std::vector<std::vector<Goal>> goals(actors.size());
   std::vector<std::vector<Proposal>> proposals(actors.size());
   std::vector<absl::Status> failures(actors.size());
-#pragma omp parallel for schedule(dynamic, 1)
+#pragma omp parallel for schedule(dynamic, 1) if (actors.size() > 1)
   for (size_t i = 0; i < actors.size(); ++i) {
     const int a = actors[i];
     goals[i] = SelectGoals(input, a, output, num_modes, config.goal_dedup_m);
