@@ -86,10 +86,17 @@ absl::Status ValidateLaneGraph(const LaneGraph& graph, std::string_view source) 
     if (auto s = CheckFinite(lane.centerline, source, lane, "centerline"); !s.ok()) return s;
     if (auto s = CheckFinite(lane.left_boundary, source, lane, "left boundary"); !s.ok()) return s;
     if (auto s = CheckFinite(lane.right_boundary, source, lane, "right boundary"); !s.ok()) return s;
-    if (lane.centerline.size() < 2 || PolylineLength(lane.centerline) <= 0.0) {
+    const double length = PolylineLength(lane.centerline);
+    if (lane.centerline.size() < 2 || length <= 0.0) {
       return absl::InvalidArgumentError(absl::StrFormat(
           "%s: lane %s: centerline has zero length (%d points)", source, lane.source_id,
           lane.centerline.size()));
+    }
+    if (length > kMaxLaneLengthM) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "%s: lane %s: centerline is %.0f m long, more than the %.0f m a lane may be (a "
+          "coordinate is likely wrong)",
+          source, lane.source_id, length, kMaxLaneLengthM));
     }
   }
   const auto n = static_cast<int32_t>(graph.lanes.size());

@@ -9,8 +9,8 @@
 // way (only same-direction neighbours become LaneGCN left/right node edges).
 //
 // Promises: after ValidateLaneGraph() returns OK every coordinate is finite,
-// every centreline has at least two distinct points and every relation index
-// is in range.
+// every centreline has at least two distinct points and is at most
+// kMaxLaneLengthM long, and every relation index is in range.
 #ifndef LANERCNN_MAPDB_LANE_GRAPH_H_
 #define LANERCNN_MAPDB_LANE_GRAPH_H_
 
@@ -96,6 +96,11 @@ struct LaneGraph {
 
 // Length of a polyline in metres.
 double PolylineLength(const Polyline& line);
+
+// The longest centreline a map may have. Real lanes are metres to a few
+// kilometres; a fuzzed Argoverse 1 file with one coordinate of 1e8 m made the
+// 1 m segmentation build 10^8 segments (a hang), so such maps are refused.
+inline constexpr double kMaxLaneLengthM = 50'000.0;
 
 // Checks the promises in the header comment. `source` names the file in errors.
 absl::Status ValidateLaneGraph(const LaneGraph& graph, std::string_view source);
