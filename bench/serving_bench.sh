@@ -10,7 +10,11 @@
 # Columns: QPS, client latency p50/p99, the server's engine time p50 (LaneRoI
 # + features + network + decode, reported in each response) and their ratio
 # (client p50 / engine p50: validation, queueing, region load, gRPC and
-# (de)serialisation on top of the engine).
+# (de)serialisation on top of the engine), and the share of the server's time
+# spent loading the region (a cache hit after the first request).
+# A second table gives the server's RSS with the model warm on the two-map
+# store and on one holding every shared map (scripts/ingest-shared-maps.sh,
+# kept in out/bench/shared.db after the first run).
 #
 # Usage: bench/serving_bench.sh [--seconds S] [--port P]
 set -euo pipefail
@@ -53,8 +57,8 @@ stop_server() {
 }
 trap stop_server EXIT
 
-echo "| scene | forecast actors | workers x engine threads | concurrency | QPS | p50 ms | p99 ms | engine p50 ms | p50 / engine | errors |"
-echo "|---|---:|---|---:|---:|---:|---:|---:|---:|---|"
+echo "| scene | forecast actors | workers x engine threads | concurrency | QPS | p50 ms | p99 ms | engine p50 ms | p50 / engine | region load share | errors |"
+echo "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---|"
 for shape in "1 2" "1 1" "2 1"; do
   read -r workers threads <<<"$shape"
   build/server/lanercnn-server --listen "127.0.0.1:$port" --store "$store" --read-only \
@@ -78,10 +82,50 @@ eng = r["server_ms"]["engine_p50"]
 per_request = r["forecasts"] / max(1, r["codes"].get("OK", 0))
 errors = ", ".join(f"{k}={v}" for k, v in r["codes"].items() if k != "OK") or "none"
 ratio = lat["p50"] / eng if eng > 0 else float("nan")
+stages = r["server_ms"]["stage_means"]
+region_share = stages["region_load"] / max(1e-9, sum(stages.values()))
 print(f"| {name} | {per_request:.0f} | {workers} x {threads} | {c} | {r['qps']:.1f} | "
-      f"{lat['p50']:.2f} | {lat['p99']:.2f} | {eng:.2f} | {ratio:.2f} | {errors} |")
+      f"{lat['p50']:.2f} | {lat['p99']:.2f} | {eng:.2f} | {ratio:.2f} | "
+      f"{100 * region_share:.3f} % | {errors} |")
 EOF
     done
   done
+  stop_server
+done
+
+# Memory: the server's resident set with the model warm, on the two-map store
+# above and on a store holding every shared map (regions load on demand into
+# a cache bounded by --region-cache-bytes, so the store's size is on disk).
+rss_kib() { awk '/^VmRSS/ { print $2 }' "/proc/$1/status"; }
+hwm_kib() { awk '/^VmHWM/ { print $2 }' "/proc/$1/status"; }
+shared_store="$out/shared.db"
+stores=("two maps (demo + MA):$store")
+if [[ -f "$ma_map" ]]; then
+  if [[ ! -f $shared_store ]]; then
+    LANERCNN_MAP_TOOL="$map_tool" scripts/ingest-shared-maps.sh "$shared_store" >/dev/null
+  fi
+  stores+=("every shared map:$shared_store")
+fi
+echo
+echo "| store | maps | store file MiB | RSS after warm-up MiB | RSS after the MA bench MiB | peak RSS MiB |"
+echo "|---|---:|---:|---:|---:|---:|"
+for entry in "${stores[@]}"; do
+  label="${entry%%:*}"
+  db="${entry#*:}"
+  build/server/lanercnn-server --listen "127.0.0.1:$port" --store "$db" --read-only \
+    --weights models/lanercnn_interaction.safetensors --workers 2 --engine-threads 1 \
+    --log-level warn >"$out/serving_server.log" 2>&1 &
+  server_pid=$!
+  "$client" --server "127.0.0.1:$port" health --wait 120 >/dev/null
+  warm=$(rss_kib "$server_pid")
+  maps=$("$map_tool" list --db "$db" | tail -1 | awk '{ print $1 }')
+  bench_file="${scenes[-1]#*:}"
+  "$client" --server "127.0.0.1:$port" --timeout 30 bench "$bench_file" --concurrency 4 \
+    --duration "$seconds" --warmup 1 --json >/dev/null
+  after=$(rss_kib "$server_pid")
+  peak=$(hwm_kib "$server_pid")
+  size=$(stat -c %s "$db")
+  awk -v l="$label" -v m="$maps" -v s="$size" -v w="$warm" -v a="$after" -v p="$peak" \
+    'BEGIN { printf "| %s | %s | %.0f | %.1f | %.1f | %.1f |\n", l, m, s / 1048576, w / 1024, a / 1024, p / 1024 }'
   stop_server
 done

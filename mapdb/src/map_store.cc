@@ -26,7 +26,7 @@ using sqlite::Statement;
 
 namespace {
 
-constexpr const char* kSchema = R"sql(
+constexpr char kSchema[] = R"sql(
 CREATE TABLE IF NOT EXISTS schema_info(
   key   TEXT PRIMARY KEY,
   value TEXT NOT NULL);
@@ -180,7 +180,7 @@ class Transaction {
     if (open_) Exec(db_, "ROLLBACK").IgnoreError();
   }
   absl::Status Begin(bool write) {
-    LANERCNN_RETURN_IF_ERROR(Exec(db_, write ? "BEGIN IMMEDIATE" : "BEGIN"));
+    LANERCNN_RETURN_IF_ERROR(write ? Exec(db_, "BEGIN IMMEDIATE") : Exec(db_, "BEGIN"));
     open_ = true;
     return absl::OkStatus();
   }
@@ -262,13 +262,13 @@ class MapStore::Connection {
   void ResetAll() {
     for (auto& [sql, statement] : statements_) statement.Reset();
   }
-  // Prepared once per connection; `sql` must be a string literal.
-  absl::StatusOr<Statement*> Get(const char* sql) {
-    auto it = statements_.find(sql);
+  // Prepared once per connection, keyed by the literal's address.
+  absl::StatusOr<Statement*> Get(sqlite::SqlText sql) {
+    auto it = statements_.find(sql.c_str());
     if (it == statements_.end()) {
       Statement s;
       LANERCNN_RETURN_IF_ERROR(s.Prepare(db_, sql));
-      it = statements_.emplace(sql, std::move(s)).first;
+      it = statements_.emplace(sql.c_str(), std::move(s)).first;
     }
     it->second.Reset();
     return &it->second;
@@ -354,10 +354,10 @@ void MapStore::Return(std::unique_ptr<Connection> c) {
 
 namespace {
 
-constexpr const char* kSelectMapColumns =
-    "SELECT map_key, map_id, version, format, source_name, source_sha256, frame_json, min_x, "
-    "min_y, max_x, max_y, lane_count, segment_count, relation_count, inferred_relation_count, "
-    "warnings_json, ingested_at, ingest_seconds FROM maps";
+#define LANERCNN_SELECT_MAP_COLUMNS                                                                 \
+  "SELECT map_key, map_id, version, format, source_name, source_sha256, frame_json, min_x, "    \
+  "min_y, max_x, max_y, lane_count, segment_count, relation_count, inferred_relation_count, "   \
+  "warnings_json, ingested_at, ingest_seconds FROM maps"
 
 MapInfo ReadMapInfo(const Statement& s) {
   MapInfo info;
@@ -398,8 +398,7 @@ LaneAttributes ReadLaneAttributes(const Statement& s, int first) {
 // map_key and MapInfo of `map_id`, NotFound when absent.
 template <typename Conn>
 absl::StatusOr<std::pair<int64_t, MapInfo>> FindMap(Conn& c, std::string_view map_id) {
-  static const std::string sql = std::string(kSelectMapColumns) + " WHERE map_id = ?1";
-  LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get(sql.c_str()));
+  LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get(LANERCNN_SELECT_MAP_COLUMNS " WHERE map_id = ?1"));
   stmt->Bind(1, map_id);
   LANERCNN_ASSIGN_OR_RETURN(row, stmt->Step());
   if (!row) return absl::NotFoundError(absl::StrFormat("no map with id '%s'", map_id));
@@ -620,8 +619,7 @@ absl::StatusOr<MapInfo> MapStore::Ingest(const IngestRequest& request, const Lan
 
 absl::StatusOr<std::vector<MapInfo>> MapStore::ListMaps() {
   LANERCNN_ASSIGN_OR_RETURN(c, Borrow());
-  static const std::string sql = std::string(kSelectMapColumns) + " ORDER BY map_id";
-  LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get(sql.c_str()));
+  LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get(LANERCNN_SELECT_MAP_COLUMNS " ORDER BY map_id"));
   std::vector<MapInfo> maps;
   while (true) {
     LANERCNN_ASSIGN_OR_RETURN(row, stmt->Step());
@@ -725,7 +723,7 @@ absl::Status CheckBox(const Box2& box) {
   return absl::OkStatus();
 }
 
-constexpr const char* kRegionQuery =
+constexpr char kRegionQuery[] =
     "SELECT s.segment_key, s.lane_index, s.index_in_lane, s.x0, s.y0, s.x1, s.y1, s.left_node, "
     "s.right_node FROM rtree_segments r JOIN segments s ON s.segment_key = r.id "
     "WHERE r.min_map >= ?1 AND r.max_map <= ?1 AND r.max_x >= ?2 AND r.min_x <= ?3 "

@@ -1,18 +1,39 @@
 // Thin RAII helpers over the SQLite C API, returning absl::Status.
 // Private to mapdb: only prepared statements with bound parameters.
+//
+// Every SQL text the store runs is a SqlText, which can only be made from a
+// string literal or a constexpr char array at compile time. Map ids, file
+// names and every other value a caller (or a remote request) supplies can
+// therefore only reach SQLite as a bound parameter, never as SQL text.
 #ifndef LANERCNN_MAPDB_SQLITE_UTIL_H_
 #define LANERCNN_MAPDB_SQLITE_UTIL_H_
 
 #include <sqlite3.h>
 
+#include <cstddef>
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <type_traits>
 
 #include "absl/status/status.h"
 #include "absl/strings/str_format.h"
 
 namespace lanercnn::mapdb::sqlite {
+
+// SQL text fixed when the program is compiled (see the file comment).
+class SqlText {
+ public:
+  template <size_t N>
+  consteval SqlText(const char (&text)[N]) : text_(text) {}  // NOLINT: implicit by design.
+  const char* c_str() const { return text_; }
+
+ private:
+  const char* text_;
+};
+static_assert(!std::is_constructible_v<SqlText, const char*>, "no SQL text from a runtime pointer");
+static_assert(!std::is_constructible_v<SqlText, std::string>, "no SQL text from a runtime string");
+static_assert(!std::is_constructible_v<SqlText, std::string_view>, "no SQL text from a view");
 
 inline absl::Status Error(sqlite3* db, std::string_view what) {
   const int code = sqlite3_extended_errcode(db);
@@ -54,12 +75,13 @@ class Statement {
   }
   ~Statement() { sqlite3_finalize(stmt_); }
 
-  absl::Status Prepare(sqlite3* db, const char* sql) {
+  absl::Status Prepare(sqlite3* db, SqlText sql) {
     db_ = db;
     sqlite3_finalize(stmt_);
     stmt_ = nullptr;
-    if (sqlite3_prepare_v3(db, sql, -1, SQLITE_PREPARE_PERSISTENT, &stmt_, nullptr) != SQLITE_OK) {
-      return Error(db, absl::StrFormat("prepare '%s'", sql));
+    if (sqlite3_prepare_v3(db, sql.c_str(), -1, SQLITE_PREPARE_PERSISTENT, &stmt_, nullptr) !=
+        SQLITE_OK) {
+      return Error(db, absl::StrFormat("prepare '%s'", sql.c_str()));
     }
     return absl::OkStatus();
   }
@@ -109,10 +131,10 @@ class Statement {
 };
 
 // Runs SQL text that we wrote ourselves (schema, pragmas, BEGIN/COMMIT).
-inline absl::Status Exec(sqlite3* db, const char* sql) {
+inline absl::Status Exec(sqlite3* db, SqlText sql) {
   char* err = nullptr;
-  if (sqlite3_exec(db, sql, nullptr, nullptr, &err) != SQLITE_OK) {
-    absl::Status s = Error(db, absl::StrFormat("exec '%s'", sql));
+  if (sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &err) != SQLITE_OK) {
+    absl::Status s = Error(db, absl::StrFormat("exec '%s'", sql.c_str()));
     sqlite3_free(err);
     return s;
   }

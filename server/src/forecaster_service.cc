@@ -1,3 +1,4 @@
+#include <chrono>
 #include <deque>
 #include <memory>
 
@@ -294,8 +295,11 @@ class PredictStreamReactor final
     if (reads_done_) {
       finished_ = true;
       if (context_->IsCancelled()) {
-        final_code_ = grpc::StatusCode::CANCELLED;
-        Finish(grpc::Status(grpc::StatusCode::CANCELLED, "cancelled by the client"));
+        // gRPC cancels a call whose deadline passed, too: say which it was.
+        const bool expired = std::chrono::system_clock::now() >= context_->deadline();
+        final_code_ = expired ? grpc::StatusCode::DEADLINE_EXCEEDED : grpc::StatusCode::CANCELLED;
+        Finish(grpc::Status(final_code_, expired ? "the deadline passed during the stream"
+                                                 : "cancelled by the client"));
       } else {
         final_code_ = grpc::StatusCode::OK;
         Finish(grpc::Status::OK);

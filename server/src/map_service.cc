@@ -85,8 +85,8 @@ class IngestReactor final : public grpc::ServerReadReactor<v1::IngestMapRequest>
       v1::IngestMapResponse response;
       RpcError e = upload_->Commit(
           [context, deadline]() -> RpcError {
-            if (context->IsCancelled()) return Cancelled();
             if (Clock::now() >= deadline) return DeadlineExceeded("the commit");
+            if (context->IsCancelled()) return Cancelled();
             return RpcError{};
           },
           response);

@@ -39,10 +39,12 @@ RpcError VersionUnavailable(const std::string& map_id, int64_t requested, int64_
   return e;
 }
 
-// Checks the deadline and cancellation before `stage`.
+// Checks the deadline and cancellation before `stage`. The deadline comes
+// first: gRPC also marks a call cancelled when its deadline passes, and the
+// caller should hear DEADLINE_EXCEEDED then, not CANCELLED.
 RpcError Check(const PredictContext& ctx, const char* stage) {
-  if (ctx.cancelled && ctx.cancelled()) return Cancelled();
   if (Clock::now() >= ctx.deadline) return DeadlineExceeded(stage);
+  if (ctx.cancelled && ctx.cancelled()) return Cancelled();
   return RpcError{};
 }
 

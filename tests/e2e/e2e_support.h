@@ -76,6 +76,14 @@ inline v1::PredictRequest DemoRequest() {
   return r.ok() ? *r : v1::PredictRequest();
 }
 
+// The first message of an IngestMap upload.
+inline v1::IngestMapHeader UploadHeader(const std::string& map_id, const std::string& file_name) {
+  v1::IngestMapHeader h;
+  h.set_map_id(map_id);
+  h.set_file_name(file_name);
+  return h;
+}
+
 // Ingests the demo map through the client; returns its version.
 inline int64_t IngestDemoMap(client::Client& c, const std::string& map_id = "demo_intersection") {
   auto r = c.IngestMapFile(DemoMapPath(), map_id);

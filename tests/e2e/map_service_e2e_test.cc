@@ -31,13 +31,6 @@ std::string Gzip(const std::string& bytes) {
   return out;
 }
 
-v1::IngestMapHeader Header(const std::string& map_id, const std::string& file_name) {
-  v1::IngestMapHeader h;
-  h.set_map_id(map_id);
-  h.set_file_name(file_name);
-  return h;
-}
-
 TEST(MapServiceE2E, IngestListInfoLanesDelete) {
   const auto dir = MakeTempDir("maps_e2e");
   auto ts = StartTestServer(TestConfig(dir), dir);
@@ -57,7 +50,7 @@ TEST(MapServiceE2E, IngestListInfoLanesDelete) {
 
   // The same file gzip-compressed under another id.
   const std::string gz = Gzip(ReadAll(DemoMapPath()));
-  auto second = c.IngestMap(Header("demo_gz", "demo_intersection.osm.gz"), gz);
+  auto second = c.IngestMap(UploadHeader("demo_gz", "demo_intersection.osm.gz"), gz);
   ASSERT_TRUE(second.ok()) << second.error.ToString();
   EXPECT_EQ(second.value.lane_count(), 20);
   EXPECT_EQ(second.value.uploaded_bytes(), static_cast<int64_t>(gz.size()));
@@ -135,7 +128,7 @@ TEST(MapServiceE2E, IngestListInfoLanesDelete) {
   auto conflict = c.DeleteMap("demo_intersection", 1);
   EXPECT_EQ(conflict.error.code, grpc::StatusCode::ABORTED);
   EXPECT_EQ(conflict.error.reason(), "ERROR_REASON_VERSION_CONFLICT");
-  v1::IngestMapHeader must_be_new = Header("demo_intersection", "demo_intersection.osm");
+  v1::IngestMapHeader must_be_new = UploadHeader("demo_intersection", "demo_intersection.osm");
   must_be_new.set_expected_version(0);
   EXPECT_EQ(c.IngestMap(must_be_new, ReadAll(DemoMapPath())).error.code, grpc::StatusCode::ABORTED);
   auto deleted = c.DeleteMap("demo_intersection", 2);
@@ -158,39 +151,39 @@ TEST(MapServiceE2E, BadUploadsAreRefusedAndLeaveTheStoreAlone) {
   client::Client& c = *ts->client;
   const std::string osm = ReadAll(DemoMapPath());
 
-  auto bad_id = c.IngestMap(Header("-bad", "x.osm"), osm);
+  auto bad_id = c.IngestMap(UploadHeader("-bad", "x.osm"), osm);
   EXPECT_EQ(bad_id.error.code, grpc::StatusCode::INVALID_ARGUMENT);
   ASSERT_FALSE(bad_id.error.field_violations().empty());
   EXPECT_EQ(bad_id.error.field_violations()[0].field(), "header.map_id");
 
-  v1::IngestMapHeader wrong_sha = Header("m", "m.osm");
+  v1::IngestMapHeader wrong_sha = UploadHeader("m", "m.osm");
   wrong_sha.set_sha256(std::string(64, '0'));
   auto sha = c.IngestMap(wrong_sha, osm);
   EXPECT_EQ(sha.error.code, grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_EQ(sha.error.reason(), "ERROR_REASON_UPLOAD_MISMATCH");
 
-  v1::IngestMapHeader wrong_size = Header("m", "m.osm");
+  v1::IngestMapHeader wrong_size = UploadHeader("m", "m.osm");
   wrong_size.set_total_size(static_cast<int64_t>(osm.size()) + 1);
   EXPECT_EQ(c.IngestMap(wrong_size, osm).error.reason(), "ERROR_REASON_UPLOAD_MISMATCH");
 
   const std::string broken = osm.substr(0, osm.size() / 2);
-  auto parse = c.IngestMap(Header("m", "m.osm"), broken);
+  auto parse = c.IngestMap(UploadHeader("m", "m.osm"), broken);
   EXPECT_EQ(parse.error.code, grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_EQ(parse.error.reason(), "ERROR_REASON_MAP_PARSE_ERROR");
 
-  auto unknown = c.IngestMap(Header("m", "m.txt"), "hello, this is not a map");
+  auto unknown = c.IngestMap(UploadHeader("m", "m.txt"), "hello, this is not a map");
   EXPECT_EQ(unknown.error.code, grpc::StatusCode::INVALID_ARGUMENT);
   ASSERT_FALSE(unknown.error.field_violations().empty());
   EXPECT_EQ(unknown.error.field_violations()[0].field(), "header.format");
 
   std::string big(100 << 10, ' ');
-  auto over = c.IngestMap(Header("m", "m.osm"), big);
+  auto over = c.IngestMap(UploadHeader("m", "m.osm"), big);
   EXPECT_EQ(over.error.code, grpc::StatusCode::RESOURCE_EXHAUSTED);
   ASSERT_TRUE(over.error.quota_failure().has_value());
   EXPECT_EQ(over.error.quota_failure()->violations(0).subject(), "max_map_bytes");
 
   // A gzip bomb: small upload, large after inflating.
-  auto bomb = c.IngestMap(Header("m", "m.osm.gz"), Gzip(std::string(1 << 20, ' ')));
+  auto bomb = c.IngestMap(UploadHeader("m", "m.osm.gz"), Gzip(std::string(1 << 20, ' ')));
   EXPECT_EQ(bomb.error.code, grpc::StatusCode::RESOURCE_EXHAUSTED);
 
   auto list = c.ListAllMaps();
