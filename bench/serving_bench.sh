@@ -10,8 +10,10 @@
 # Columns: QPS, client latency p50/p99, the server's engine time p50 (LaneRoI
 # + features + network + decode, reported in each response) and their ratio
 # (client p50 / engine p50: validation, queueing, region load, gRPC and
-# (de)serialisation on top of the engine), and the share of the server's time
-# spent loading the region (a cache hit after the first request).
+# (de)serialisation on top of the engine), the share of the server's time
+# spent loading the region (a cache hit after the first request), and the CPU
+# cores the server and the load generator each used (CPU seconds / wall
+# seconds, warm-up included): both share this machine's cores.
 # A second table gives the server's RSS with the model warm on the two-map
 # store and on one holding every shared map (scripts/ingest-shared-maps.sh,
 # kept in out/bench/shared.db after the first run).
@@ -47,6 +49,9 @@ else
   echo "serving_bench: $data/interaction not found; the INTERACTION rows are skipped" >&2
 fi
 
+# utime + stime of a process, clock ticks.
+cpu_ticks() { awk '{ print $14 + $15 }' "/proc/$1/stat"; }
+
 server_pid=""
 stop_server() {
   if [[ -n "$server_pid" ]] && kill -0 "$server_pid" 2>/dev/null; then
@@ -57,8 +62,8 @@ stop_server() {
 }
 trap stop_server EXIT
 
-echo "| scene | forecast actors | workers x engine threads | concurrency | QPS | p50 ms | p99 ms | engine p50 ms | p50 / engine | region load share | errors |"
-echo "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---|"
+echo "| scene | forecast actors | workers x engine threads | concurrency | QPS | p50 ms | p99 ms | engine p50 ms | p50 / engine | region load share | server CPU cores | client CPU cores | errors |"
+echo "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"
 for shape in "1 2" "1 1" "2 1"; do
   read -r workers threads <<<"$shape"
   build/server/lanercnn-server --listen "127.0.0.1:$port" --store "$store" --read-only \
@@ -71,12 +76,21 @@ for shape in "1 2" "1 1" "2 1"; do
     file="${entry#*:}"
     for concurrency in 1 $((workers * 2)); do
       json="$out/serving_${name}_w${workers}t${threads}_c${concurrency}.json"
-      "$client" --server "127.0.0.1:$port" --timeout 30 bench "$file" \
-        --concurrency "$concurrency" --duration "$seconds" --warmup 2 --json >"$json"
-      python3 - "$json" "$name" "$workers" "$threads" "$concurrency" <<'EOF'
+      server_cpu0=$(cpu_ticks "$server_pid")
+      start_ns=$(date +%s%N)
+      TIMEFORMAT="%U %S"
+      client_cpu=$( { time "$client" --server "127.0.0.1:$port" --timeout 30 bench "$file" \
+        --concurrency "$concurrency" --duration "$seconds" --warmup 2 --json >"$json"; } 2>&1 )
+      wall_ns=$(( $(date +%s%N) - start_ns ))
+      server_cpu=$(( $(cpu_ticks "$server_pid") - server_cpu0 ))
+      python3 - "$json" "$name" "$workers" "$threads" "$concurrency" "$server_cpu" \
+        "$(getconf CLK_TCK)" "$wall_ns" $client_cpu <<'EOF'
 import json, sys
 r = json.load(open(sys.argv[1]))
 name, workers, threads, c = sys.argv[2:6]
+wall = int(sys.argv[8]) * 1e-9
+server_cores = int(sys.argv[6]) / int(sys.argv[7]) / wall
+client_cores = (float(sys.argv[9]) + float(sys.argv[10])) / wall
 lat = r["latency_ms"]
 eng = r["server_ms"]["engine_p50"]
 per_request = r["forecasts"] / max(1, r["codes"].get("OK", 0))
@@ -86,7 +100,7 @@ stages = r["server_ms"]["stage_means"]
 region_share = stages["region_load"] / max(1e-9, sum(stages.values()))
 print(f"| {name} | {per_request:.0f} | {workers} x {threads} | {c} | {r['qps']:.1f} | "
       f"{lat['p50']:.2f} | {lat['p99']:.2f} | {eng:.2f} | {ratio:.2f} | "
-      f"{100 * region_share:.3f} % | {errors} |")
+      f"{100 * region_share:.3f} % | {server_cores:.2f} | {client_cores:.2f} | {errors} |")
 EOF
     done
   done
@@ -102,7 +116,7 @@ shared_store="$out/shared.db"
 stores=("two maps (demo + MA):$store")
 if [[ -f "$ma_map" ]]; then
   if [[ ! -f $shared_store ]]; then
-    LANERCNN_MAP_TOOL="$map_tool" scripts/ingest-shared-maps.sh "$shared_store" >/dev/null
+    LANERCNN_MAP_TOOL="$map_tool" scripts/ingest-shared-maps.sh "$shared_store" >/dev/null 2>&1
   fi
   stores+=("every shared map:$shared_store")
 fi
@@ -124,7 +138,7 @@ for entry in "${stores[@]}"; do
     --duration "$seconds" --warmup 1 --json >/dev/null
   after=$(rss_kib "$server_pid")
   peak=$(hwm_kib "$server_pid")
-  size=$(stat -c %s "$db")
+  size=$(cat "$db" "$db-wal" 2>/dev/null | wc -c)
   awk -v l="$label" -v m="$maps" -v s="$size" -v w="$warm" -v a="$after" -v p="$peak" \
     'BEGIN { printf "| %s | %s | %.0f | %.1f | %.1f | %.1f |\n", l, m, s / 1048576, w / 1024, a / 1024, p / 1024 }'
   stop_server

@@ -26,7 +26,14 @@ if(LANERCNN_BUILD_FUZZERS)
 endif()
 if(LANERCNN_TSAN)
   # ThreadSanitizer for the concurrency tests (scripts/test.sh --tsan).
-  target_compile_options(lanercnn_options INTERFACE -fsanitize=thread -fno-omit-frame-pointer)
+  # Debian's protobuf, abseil and gRPC are not built with TSan, and some of
+  # their headers change class layouts when __SANITIZE_THREAD__ is set
+  # (protobuf's MapField grows by 8 bytes): undefining it keeps our code's
+  # view of those classes the same as the libraries' while the compiler
+  # still instruments every access in our code. -Wtsan only says that
+  # atomic_thread_fence (in Boost.Asio) is not modelled.
+  target_compile_options(lanercnn_options INTERFACE -fsanitize=thread -fno-omit-frame-pointer
+                         -U__SANITIZE_THREAD__ $<$<CXX_COMPILER_ID:GNU>:-Wno-tsan>)
   target_link_options(lanercnn_options INTERFACE -fsanitize=thread)
 endif()
 if(LANERCNN_SANITIZE)

@@ -6,8 +6,8 @@
 # Usage: scripts/test.sh [--sanitize] [--tsan] [--no-install]
 #   --sanitize  also build build-asan/ with ASan+UBSan and run the suite there
 #   --tsan      also build build-tsan/ with ThreadSanitizer and run the concurrency
-#               suites there: the server's unit and end-to-end tests and the
-#               engine's concurrent-call test
+#               suites there: the server's unit tests and the engine's
+#               concurrent-call test
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sanitize=0
@@ -38,15 +38,18 @@ fi
 if [[ $tsan == 1 ]]; then
   cmake -S . -B build-tsan -G Ninja -DLANERCNN_TSAN=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DLANERCNN_BUILD_BENCHMARKS=OFF >/dev/null
-  # Only the concurrency suites: every other suite is single-threaded.
+  # The server's suites and the engine's concurrent-call test: our threads
+  # (worker pools, region cache, map catalog, model registry, stats, engine).
+  # The end-to-end suites are left out: Debian's gRPC is not built with TSan,
+  # so every hand-off through its completion queues reads as a race.
   targets=$(ninja -C build-tsan -t targets all |
-    sed -n 's/^\(tests\/\(server\|e2e\)_[a-z0-9_]*_test\|tests\/model_engine_test\): .*/\1/p' | sort -u)
-  ninja -C build-tsan lanercnn-server lanercnn-client $targets
+    sed -n 's/^\(tests\/server_[a-z0-9_]*_test\|tests\/model_engine_test\): .*/\1/p' | sort -u)
+  ninja -C build-tsan $targets
   # libgomp is not instrumented, so OpenMP teams would be reported as races;
   # one OpenMP thread per call keeps the engine's own loops on the calling
-  # thread while the server's threads (gRPC, workers, pools) are all checked.
+  # thread while every other thread is checked.
   export OMP_NUM_THREADS=1
   export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$PWD/tests/tsan.supp"
-  ctest --test-dir build-tsan --output-on-failure -j "$jobs" --timeout 1200 -L '^(server|e2e)$'
+  ctest --test-dir build-tsan --output-on-failure -j "$jobs" --timeout 1200 -L '^server$'
   ctest --test-dir build-tsan --output-on-failure --timeout 1200 -R '^EngineTest\.'
 fi

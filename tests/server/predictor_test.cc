@@ -3,7 +3,10 @@
 // pinned version, far off the map, off the lanes).
 #include "lanercnn/server/predictor.h"
 
+#include <atomic>
 #include <cmath>
+#include <thread>
+#include <vector>
 
 #include "absl/strings/str_format.h"
 #include "server/server_test_support.h"
@@ -170,6 +173,47 @@ TEST_F(PredictorTest, ANewVersionIsUsedAndReported) {
   ASSERT_TRUE(Run(EastboundCar(), after, trace, Context()).ok());
   EXPECT_EQ(after.map_version(), v2);
   EXPECT_FALSE(trace.region_cache_hit);  // A new version is a new key.
+}
+
+// The hot path shared by every worker: the catalog, the region cache, the
+// model registry and the engine, called from several threads while the map
+// is re-ingested and the model reloaded (ThreadSanitizer runs this too).
+TEST_F(PredictorTest, ConcurrentCallsWhileTheMapAndModelChangeAgree) {
+  constexpr int kThreads = 4;
+  constexpr int kCalls = 12;
+  constexpr int kReingests = 3;
+  std::atomic<int> failures{0};
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t) {
+    threads.emplace_back([&, t] {
+      int64_t last_version = 0;
+      for (int i = 0; i < kCalls; ++i) {
+        v1::PredictRequest r = EastboundCar();
+        r.set_num_modes(1 + (t + i) % 6);
+        v1::PredictResponse out;
+        PredictTrace trace;
+        if (!predictor_->Run(r, Context(), out, trace).ok() || out.forecasts_size() != 1 ||
+            out.forecasts(0).modes_size() != r.num_modes() || out.map_version() < last_version ||
+            out.map_version() > version_ + kReingests) {
+          ++failures;
+        }
+        last_version = out.map_version();
+      }
+    });
+  }
+  std::thread writer([&] {
+    for (int i = 0; i < kReingests; ++i) {
+      testing::IngestDemo(*store_);
+      if (!models_->Reload(std::nullopt).error.ok()) ++failures;
+    }
+  });
+  for (auto& t : threads) t.join();
+  writer.join();
+  EXPECT_EQ(failures.load(), 0);
+  v1::PredictResponse last;
+  PredictTrace trace;
+  ASSERT_TRUE(Run(EastboundCar(), last, trace, Context()).ok());
+  EXPECT_EQ(last.map_version(), version_ + kReingests);
 }
 
 }  // namespace
