@@ -1,14 +1,17 @@
 // SQLite implementation of MapStore. Schema and invariants: docs/mapdb.md.
 #include "lanercnn/mapdb/map_store.h"
 
+#include <errno.h>
 #include <openssl/evp.h>
 #include <sqlite3.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
 #include <ctime>
+#include <filesystem>
 #include <map>
 #include <numeric>
 #include <unordered_map>
@@ -195,6 +198,51 @@ class Transaction {
   bool open_ = false;
 };
 
+// The folder that holds (or would hold) the store's file and its -wal/-shm.
+std::string StoreFolder(const std::string& path) {
+  const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+  return parent.empty() ? std::string(".") : parent.string();
+}
+
+// True when the store's folder is on a file system mounted read-only.
+bool OnReadOnlyMedia(const std::string& path) {
+  return access(StoreFolder(path).c_str(), W_OK) != 0 && errno == EROFS;
+}
+
+// file: URI of `path` with immutable=1 (SQLite's URI escaping: '%', '?', '#').
+std::string ImmutableUri(const std::string& path) {
+  std::string uri = "file:";
+  for (char ch : path) {
+    if (ch == '%' || ch == '?' || ch == '#') {
+      uri += absl::StrFormat("%%%02X", static_cast<unsigned char>(ch));
+    } else {
+      uri += ch;
+    }
+  }
+  return uri + "?immutable=1";
+}
+
+// A writable store needs to write its folder (the file, -wal and -shm).
+absl::Status CheckWritable(const std::string& path) {
+  const std::string folder = StoreFolder(path);
+  if (access(folder.c_str(), W_OK) == 0) return absl::OkStatus();
+  const int error = errno;
+  if (error == EROFS) {
+    return absl::PermissionDeniedError(absl::StrFormat(
+        "map store %s is on a read-only file system, so it cannot be written; open it read-only "
+        "(lanercnn-server --read-only; lanercnn-map's list, info, lanes and validate read it) or "
+        "copy it to writable storage",
+        path));
+  }
+  if (error == EACCES) {
+    return absl::PermissionDeniedError(absl::StrFormat(
+        "map store %s: no permission to write its folder %s (SQLite writes the file, -wal and -shm "
+        "there); open it read-only or fix the permissions",
+        path, folder));
+  }
+  return absl::OkStatus();  // Missing folders and the like: SQLite's own message names them.
+}
+
 }  // namespace
 
 absl::Status ValidateMapId(std::string_view map_id) {
@@ -240,7 +288,15 @@ class MapStore::Connection {
     int flags = SQLITE_OPEN_NOMUTEX;
     flags |= options.read_only ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE;
     if (!options.read_only && options.create_if_missing) flags |= SQLITE_OPEN_CREATE;
-    if (sqlite3_open_v2(path.c_str(), &c->db_, flags, nullptr) != SQLITE_OK) {
+    std::string name = path;
+    if (options.read_only && OnReadOnlyMedia(path)) {
+      // A WAL store needs its -shm file, which read-only media cannot hold;
+      // nothing can change the file there, so SQLite may treat it as
+      // immutable and read it without one.
+      name = ImmutableUri(path);
+      flags |= SQLITE_OPEN_URI;
+    }
+    if (sqlite3_open_v2(name.c_str(), &c->db_, flags, nullptr) != SQLITE_OK) {
       absl::Status s = c->db_ ? sqlite::Error(c->db_, absl::StrFormat("open map store %s", path))
                               : absl::InternalError("sqlite3_open_v2 out of memory");
       if ((sqlite3_errcode(c->db_) & 0xff) == SQLITE_CANTOPEN) {
@@ -302,6 +358,7 @@ MapStore::~MapStore() = default;
 absl::StatusOr<std::unique_ptr<MapStore>> MapStore::Open(const std::string& path,
                                                          Options options) {
   auto store = std::unique_ptr<MapStore>(new MapStore(path, options));
+  if (!options.read_only) LANERCNN_RETURN_IF_ERROR(CheckWritable(path));
   LANERCNN_ASSIGN_OR_RETURN(c, Connection::Open(path, options));
   if (!options.read_only) {
     LANERCNN_RETURN_IF_ERROR(Exec(c->db(), "PRAGMA journal_mode = WAL"));

@@ -166,6 +166,62 @@ TEST(CrashE2E, AFullDiskFailsTheIngestClearlyAndLeavesTheStoreAsItWas) {
   EXPECT_EQ(demo.lanes, 20);
 }
 
+// A store on read-only media: writes fail naming the cause, reads work (the
+// store opens as immutable), a writable server refuses to start and a
+// --read-only one serves. The mount is a read-only bind in a private mount
+// namespace (unshare -m), which needs CAP_SYS_ADMIN; without it the test skips.
+TEST(CrashE2E, AReadOnlyDiskRefusesWritesClearlyAndStillServesReads) {
+  if (Sh("unshare -m true") != 0) {
+    GTEST_SKIP() << "unshare -m is not permitted here (needs CAP_SYS_ADMIN): "
+                    "cannot mount a read-only folder";
+  }
+  const auto dir = MakeTempDir("crash_readonly");
+  const auto store = dir / "maps.db";
+  const std::string map_tool = LANERCNN_MAP_BIN;
+  const std::string demo = SourcePath("data/demo_intersection.osm").string();
+  ASSERT_EQ(Sh(map_tool + " ingest --db " + store.string() + " " + demo), 0);
+  const std::string weights = (dir / "w.safetensors").string();
+  WriteWeights(weights);
+  const std::string ro_log = (MakeTempDir("crash_readonly_log") / "server.log").string();
+  const std::string server = std::string(LANERCNN_SERVER_BIN) + " --store " + store.string() +
+                             " --weights " + weights + " --listen 127.0.0.1:0";
+  // Inside the namespace: each step prints a marker line and its exit code.
+  const std::string script =
+      "mount --bind -o ro " + dir.string() + " " + dir.string() + " || exit 99\n" +
+      map_tool + " ingest --db " + store.string() + " --map-id other " + demo + " 2>&1\n" +
+      "echo ingest_rc=$?\n" + map_tool + " list --db " + store.string() + " 2>&1\n" +
+      "echo list_rc=$?\n" + map_tool + " validate --db " + store.string() + " 2>&1\n" +
+      "echo validate_rc=$?\n" + server + " 2>&1\n" + "echo server_rc=$?\n" + server +
+      " --read-only > " + ro_log +
+      " 2>&1 & pid=$!\n" +
+      "for i in $(seq 1 600); do grep -q 'event=listening' " + ro_log +
+      " && break; sleep 0.1; done\n" +
+      "address=$(sed -n 's/.*event=listening address=\\([0-9.:]*\\).*/\\1/p' " + ro_log +
+      ")\n" + LANERCNN_CLIENT_BIN +
+      " --server \"$address\" health --wait 60\n" + LANERCNN_CLIENT_BIN +
+      " --server \"$address\" predict " +
+      SourcePath("client/examples/demo_intersection_scene.json").string() +
+      " > /dev/null\necho predict_rc=$?\nkill $pid; wait $pid\n";
+  const auto script_path = dir / "readonly.sh";
+  {
+    std::ofstream f(script_path);
+    f << script;
+  }
+  std::string out;
+  Sh("unshare -m sh " + script_path.string(), &out);
+  EXPECT_NE(out.find("ingest_rc=1"), std::string::npos) << out;
+  EXPECT_NE(out.find("is on a read-only file system, so it cannot be written"), std::string::npos)
+      << out;
+  EXPECT_NE(out.find("list_rc=0"), std::string::npos) << out;
+  EXPECT_NE(out.find("demo_intersection"), std::string::npos) << out;
+  EXPECT_NE(out.find("validate_rc=0"), std::string::npos) << out;
+  EXPECT_NE(out.find("server_rc=1"), std::string::npos) << out;
+  EXPECT_NE(out.find("predict_rc=0"), std::string::npos) << out;
+  // Outside the namespace the store is as it was.
+  EXPECT_EQ(CheckStore(store, "other").version, -1);
+  EXPECT_EQ(CheckStore(store, "demo_intersection").version, 1);
+}
+
 TEST(CrashE2E, ServerKilledDuringIngestMapRestartsAndServesTheMap) {
   const auto dir = MakeTempDir("crash_rpc");
   const auto osm = dir / "grid.osm";
