@@ -82,7 +82,7 @@ grpc::ServerUnaryReactor* ForecasterService::Predict(grpc::CallbackServerContext
     core_.in_flight.fetch_sub(1);
     FinishUnary(core_, reactor, "Predict", ctx.received, e,
                 PredictFields(ctx.request_id, *request, e.ok() ? response : nullptr, trace));
-  });
+  }, ctx.deadline);
   if (!queued) {
     core_.in_flight.fetch_sub(1);
     FinishUnary(core_, reactor, "Predict", received, QueueFull(core_.predict_pool().queued()),
@@ -267,7 +267,7 @@ class PredictStreamReactor final
         destroy = done_ && jobs_ == 0;
       }
       if (destroy) delete this;
-    });
+    }, ctx.deadline);
     if (!queued) {
       --jobs_;
       core_.in_flight.fetch_sub(1);

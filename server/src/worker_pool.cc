@@ -1,5 +1,6 @@
 #include "lanercnn/server/worker_pool.h"
 
+#include <algorithm>
 #include <utility>
 
 namespace lanercnn::server {
@@ -12,17 +13,23 @@ WorkerPool::WorkerPool(std::string name, int threads, int max_queue,
 
 WorkerPool::~WorkerPool() { Shutdown(); }
 
-bool WorkerPool::TrySubmit(Job job) {
+bool WorkerPool::TrySubmit(Job job, Clock::time_point expires) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (stopping_) return false;
-    if (max_queue_ >= 0 && static_cast<int>(jobs_.size()) >= max_queue_) {
+    const int size = static_cast<int>(jobs_.size());
+    if (max_queue_ >= 0 && size >= max_queue_) {
       // A full queue still accepts work that an idle thread takes at once.
-      const int idle =
-          static_cast<int>(threads_.size()) - running_.load() - static_cast<int>(jobs_.size());
-      if (idle <= 0) return false;
+      const int idle = static_cast<int>(threads_.size()) - running_.load() - size;
+      if (idle <= 0) {
+        if (size >= 4 * std::max(1, max_queue_)) return false;
+        const Clock::time_point now = Clock::now();
+        const auto live = std::count_if(jobs_.begin(), jobs_.end(),
+                                        [now](const Entry& e) { return e.expires > now; });
+        if (live >= max_queue_) return false;
+      }
     }
-    jobs_.push_back(std::move(job));
+    jobs_.push_back(Entry{std::move(job), expires});
     queued_.store(static_cast<int>(jobs_.size()));
   }
   cv_.notify_one();
@@ -37,7 +44,7 @@ void WorkerPool::Loop() {
       std::unique_lock<std::mutex> lock(mutex_);
       cv_.wait(lock, [this] { return stopping_ || !jobs_.empty(); });
       if (jobs_.empty()) return;  // Stopping and drained.
-      job = std::move(jobs_.front());
+      job = std::move(jobs_.front().job);
       jobs_.pop_front();
       queued_.store(static_cast<int>(jobs_.size()));
       ++running_;

@@ -311,14 +311,9 @@ TEST(SecurityE2E, VanishingClientsAndTinyDeadlinesLeaveTheServerHealthy) {
         const client::RpcError unary = h.Predict(demo).error;
         const client::RpcError stream = h.PredictStream({demo, demo, demo}).error;
         for (const client::RpcError& e : {unary, stream}) {
+          // Expired calls wait in the queue until a worker discards them but
+          // no longer count against its bound: no RESOURCE_EXHAUSTED here.
           if (IsOneOf(e.code, {StatusCode::DEADLINE_EXCEEDED, StatusCode::OK})) continue;
-          // Expired calls hold their queue slot until a worker discards them,
-          // so hurried callers can fill the queue: that is load shedding
-          // with a retry delay, not a failure.
-          if (e.code == StatusCode::RESOURCE_EXHAUSTED && e.reason() == "ERROR_REASON_QUEUE_FULL" &&
-              e.retry_delay_seconds().has_value()) {
-            continue;
-          }
           std::lock_guard lock(mutex);
           unexpected.push_back(e.ToString());
         }
