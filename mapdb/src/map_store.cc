@@ -204,9 +204,9 @@ std::string StoreFolder(const std::string& path) {
   return parent.empty() ? std::string(".") : parent.string();
 }
 
-// True when the store's folder is on a file system mounted read-only.
-bool OnReadOnlyMedia(const std::string& path) {
-  return access(StoreFolder(path).c_str(), W_OK) != 0 && errno == EROFS;
+// 0 when the store's folder may be written, else why not (errno of access).
+int FolderWriteError(const std::string& path) {
+  return access(StoreFolder(path).c_str(), W_OK) == 0 ? 0 : errno;
 }
 
 // file: URI of `path` with immutable=1 (SQLite's URI escaping: '%', '?', '#').
@@ -224,9 +224,7 @@ std::string ImmutableUri(const std::string& path) {
 
 // A writable store needs to write its folder (the file, -wal and -shm).
 absl::Status CheckWritable(const std::string& path) {
-  const std::string folder = StoreFolder(path);
-  if (access(folder.c_str(), W_OK) == 0) return absl::OkStatus();
-  const int error = errno;
+  const int error = FolderWriteError(path);
   if (error == EROFS) {
     return absl::PermissionDeniedError(absl::StrFormat(
         "map store %s is on a read-only file system, so it cannot be written; open it read-only "
@@ -238,9 +236,9 @@ absl::Status CheckWritable(const std::string& path) {
     return absl::PermissionDeniedError(absl::StrFormat(
         "map store %s: no permission to write its folder %s (SQLite writes the file, -wal and -shm "
         "there); open it read-only or fix the permissions",
-        path, folder));
+        path, StoreFolder(path)));
   }
-  return absl::OkStatus();  // Missing folders and the like: SQLite's own message names them.
+  return absl::OkStatus();  // Writable, or missing: SQLite's own message names that.
 }
 
 }  // namespace
@@ -289,7 +287,7 @@ class MapStore::Connection {
     flags |= options.read_only ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE;
     if (!options.read_only && options.create_if_missing) flags |= SQLITE_OPEN_CREATE;
     std::string name = path;
-    if (options.read_only && OnReadOnlyMedia(path)) {
+    if (options.read_only && FolderWriteError(path) == EROFS) {
       // A WAL store needs its -shm file, which read-only media cannot hold;
       // nothing can change the file there, so SQLite may treat it as
       // immutable and read it without one.
@@ -685,6 +683,8 @@ absl::StatusOr<std::vector<MapInfo>> MapStore::ListMaps() {
   }
   return maps;
 }
+
+#undef LANERCNN_SELECT_MAP_COLUMNS
 
 absl::StatusOr<MapInfo> MapStore::GetMap(std::string_view map_id) {
   LANERCNN_RETURN_IF_ERROR(ValidateMapId(map_id));
