@@ -9,9 +9,9 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_format.h"
-#include "lanercnn/mapdb/file_io.h"
-#include "lanercnn/mapdb/importer.h"
+#include "lanercnn/mapdb/file_ingest.h"
 #include "lanercnn/mapdb/map_store.h"
+#include "lanercnn/scenes/selection.h"
 
 namespace lanercnn::eval {
 
@@ -19,36 +19,11 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-uint64_t Fnv1a(std::string_view s, uint64_t h = 1469598103934665603ull) {
-  for (unsigned char c : s) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  return h;
-}
-
-// Makes sure the store holds `recording`'s map as it is on disk.
+// Makes sure the store holds `recording`'s map as it is on disk, once per map.
 absl::Status EnsureMap(mapdb::MapStore& store, const scenes::Recording& recording,
                        std::set<std::string>& checked) {
   if (!checked.insert(recording.map_id).second) return absl::OkStatus();
-  auto bytes = mapdb::ReadFile(recording.map_path.string());
-  if (!bytes.ok()) return bytes.status();
-  const std::string sha = mapdb::Sha256Hex(*bytes);
-  auto existing = store.GetMap(recording.map_id);
-  if (existing.ok() && existing->source_sha256 == sha) return absl::OkStatus();
-  const auto start = Clock::now();
-  auto graph = mapdb::ImportMap(*bytes, recording.map_path.string(),
-                                mapdb::MapFormat::kUnspecified, {});
-  if (!graph.ok()) return graph.status();
-  mapdb::IngestRequest request;
-  request.map_id = recording.map_id;
-  request.format = mapdb::DetectMapFormat(recording.map_path.string(), *bytes)
-                       .value_or(mapdb::MapFormat::kUnspecified);
-  request.source_name = recording.map_path.filename().string();
-  request.source_sha256 = sha;
-  request.parse_seconds = std::chrono::duration<double>(Clock::now() - start).count();
-  auto info = store.Ingest(request, *graph);
-  return info.ok() ? absl::OkStatus() : info.status();
+  return mapdb::EnsureMapFile(store, recording.map_id, recording.map_path);
 }
 
 }  // namespace
@@ -103,17 +78,11 @@ absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const Evaluation
 
   EvaluationResult result{MetricsAccumulator(options.metrics.ks), {}, 0, 0, 0, 0, 0.0};
   // Pass 1: the recordings of the split and the ids of their windows.
-  std::vector<scenes::Recording> recordings;
-  for (scenes::Source source : options.sources) {
-    auto listed = scenes::ListRecordings(options.data_dir, source);
-    if (!listed.ok()) return listed.status();
-    for (scenes::Recording& r : *listed) {
-      const std::string_view name = scenes::SourceName(r.source);
-      if (!splits->Of(name, r.recording_id).has_value()) ++result.recordings_unlisted;
-      if (!splits->In(options.split, name, r.recording_id)) continue;
-      recordings.push_back(std::move(r));
-    }
-  }
+  auto listed = scenes::ListSplitRecordings(options.data_dir, options.sources, options.split,
+                                            *splits);
+  if (!listed.ok()) return listed.status();
+  result.recordings_unlisted = listed->unlisted;
+  const std::vector<scenes::Recording>& recordings = listed->recordings;
   // Pass 1, only to draw a sample: the ids of every window, ranked by a
   // seeded hash. Without a cap every (listed) window is kept and the
   // recordings are read once.
@@ -126,7 +95,7 @@ absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const Evaluation
       if (!read.ok()) return read.status();
       for (const scenes::Window& w : scenes::MakeWindows(read->scene, options.windows)) {
         if (options.window_ids && !options.window_ids->count(w.id)) continue;
-        candidates.emplace_back(Fnv1a(w.id, Fnv1a(std::to_string(options.seed))), w.id);
+        candidates.emplace_back(scenes::WindowSampleRank(w.id, options.seed), w.id);
       }
     }
     if (static_cast<int64_t>(candidates.size()) > options.max_windows) {

@@ -6,20 +6,11 @@
 #include <random>
 
 #include "absl/strings/str_format.h"
+#include "lanercnn/scenes/selection.h"
 
 namespace lanercnn::scenes {
 
 namespace {
-
-// FNV-1a, so the per-track shuffle does not depend on std::hash's
-// implementation.
-uint64_t Fnv1a(std::string_view s, uint64_t h = 1469598103934665603ull) {
-  for (unsigned char c : s) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  return h;
-}
 
 // One actor's states indexed by scene frame, stored sparsely: a recording
 // whose timestamps jump (a corrupt row far in the future) must not allocate a
@@ -113,7 +104,7 @@ std::vector<Window> MakeWindows(const Scene& scene, const WindowOptions& options
     }
     if (options.max_windows_per_track > 0 &&
         static_cast<int>(presents.size()) > options.max_windows_per_track) {
-      std::mt19937_64 rng(Fnv1a(ft.actor->id, Fnv1a(scene.recording_id, options.seed + 1)));
+      std::mt19937_64 rng(StableHash(ft.actor->id, StableHash(scene.recording_id, options.seed + 1)));
       std::shuffle(presents.begin(), presents.end(), rng);
       presents.resize(options.max_windows_per_track);
       std::sort(presents.begin(), presents.end());

@@ -10,10 +10,10 @@
 #include <vector>
 
 #include "gtest/gtest.h"
+#include "lanercnn/mapdb/file_ingest.h"
 #include "lanercnn/model/scene_input.h"
 #include "lanercnn/scenes/dataset.h"
 #include "lanercnn/scenes/windows.h"
-#include "lanercnn/train/maps.h"
 #include "model/model_test_scene.h"
 #include "test_support.h"
 
@@ -91,7 +91,7 @@ inline std::optional<TestScene> InteractionScene(const std::string& name, std::s
   auto store = mapdb::MapStore::Open((MakeTempDir(name) / "maps.db").string());
   EXPECT_TRUE(store.ok()) << store.status();
   s.store = std::move(*store);
-  EXPECT_TRUE(train::EnsureMap(*s.store, r).ok());
+  EXPECT_TRUE(mapdb::EnsureMapFile(*s.store, r.map_id, r.map_path).ok());
   s.window = windows[best];
   auto region = s.store->LoadRegion(s.window.map_id,
                                     model::SceneRegion(s.window, AllTracks(s.window), config));

@@ -9,21 +9,14 @@
 #include <thread>
 
 #include "absl/strings/str_format.h"
+#include "lanercnn/mapdb/file_ingest.h"
 #include "lanercnn/mapdb/map_store.h"
-#include "lanercnn/train/maps.h"
+#include "lanercnn/scenes/selection.h"
 
 namespace lanercnn::train {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-uint64_t Fnv1a(std::string_view s, uint64_t h = 1469598103934665603ull) {
-  for (unsigned char c : s) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  return h;
-}
 
 struct ShardResult {
   absl::Status status;
@@ -77,25 +70,14 @@ ShardResult PrepareRecording(const DatasetSpec& spec, mapdb::MapStore& store,
 
 }  // namespace
 
-uint64_t WindowSampleRank(std::string_view window_id, uint64_t seed) {
-  return Fnv1a(window_id, Fnv1a(std::to_string(seed)));
-}
-
 absl::StatusOr<SampleSet> SampleSet::Prepare(const DatasetSpec& spec,
                                              const std::function<void(const std::string&)>& log) {
   auto splits = scenes::SplitTable::Load(spec.splits_dir.empty() ? scenes::DefaultSplitsDir()
                                                                  : spec.splits_dir);
   if (!splits.ok()) return splits.status();
-  std::vector<scenes::Recording> recordings;
-  for (scenes::Source source : spec.sources) {
-    auto listed = scenes::ListRecordings(spec.data_dir, source);
-    if (!listed.ok()) return listed.status();
-    for (scenes::Recording& r : *listed) {
-      if (splits->In(spec.split, scenes::SourceName(r.source), r.recording_id)) {
-        recordings.push_back(std::move(r));
-      }
-    }
-  }
+  auto listed = scenes::ListSplitRecordings(spec.data_dir, spec.sources, spec.split, *splits);
+  if (!listed.ok()) return listed.status();
+  const std::vector<scenes::Recording>& recordings = listed->recordings;
   if (recordings.empty()) {
     return absl::NotFoundError(absl::StrFormat("no recordings of split %s under %s",
                                                scenes::SplitName(spec.split),
@@ -119,7 +101,15 @@ absl::StatusOr<SampleSet> SampleSet::Prepare(const DatasetSpec& spec,
     std::set<std::string> maps;
     for (size_t i : missing) {
       if (!maps.insert(recordings[i].map_id).second) continue;
-      if (absl::Status s = EnsureMap(**store, recordings[i]); !s.ok()) return s;
+      if (recordings[i].map_path.empty()) {
+        return absl::FailedPreconditionError(
+            absl::StrFormat("recording %s has no map file", recordings[i].recording_id));
+      }
+      if (absl::Status s = mapdb::EnsureMapFile(**store, recordings[i].map_id,
+                                                recordings[i].map_path);
+          !s.ok()) {
+        return s;
+      }
     }
     std::atomic<size_t> next{0};
     std::mutex mu;
@@ -159,7 +149,7 @@ absl::StatusOr<SampleSet> SampleSet::Prepare(const DatasetSpec& spec,
       if (spec.max_windows > 0) {
         auto id = shard->WindowId(k);
         if (!id.ok()) return id.status();
-        ranked.emplace_back(WindowSampleRank(*id, spec.seed), ref);
+        ranked.emplace_back(scenes::WindowSampleRank(*id, spec.seed), ref);
       } else {
         set.refs_.push_back(ref);
       }

@@ -3,16 +3,10 @@
 #include <algorithm>
 #include <cmath>
 
+#include "lanercnn/scenes/selection.h"
+
 namespace lanercnn::train {
 namespace {
-
-uint64_t Fnv1a(std::string_view s, uint64_t h = 1469598103934665603ull) {
-  for (unsigned char c : s) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  return h;
-}
 
 double PresentDistance(const scenes::Window& w, int32_t a, int32_t b) {
   const scenes::GridState& p = w.present(w.tracks[a]);
@@ -27,7 +21,7 @@ ActorSelection SelectActors(const scenes::Window& window, const SampleOptions& o
   std::vector<int32_t> targets(window.target_indices.begin(), window.target_indices.end());
   if (options.max_supervised_actors > 0 &&
       static_cast<int>(targets.size()) > options.max_supervised_actors) {
-    const uint64_t h = Fnv1a(window.id, Fnv1a(std::to_string(options.seed)));
+    const uint64_t h = scenes::WindowSampleRank(window.id, options.seed);
     const int32_t pivot = targets[h % targets.size()];
     std::stable_sort(targets.begin(), targets.end(), [&](int32_t a, int32_t b) {
       return PresentDistance(window, a, pivot) < PresentDistance(window, b, pivot);

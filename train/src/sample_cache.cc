@@ -9,6 +9,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_replace.h"
 #include "lanercnn/model/features.h"
+#include "lanercnn/scenes/selection.h"
 #include "nlohmann/json.hpp"
 #include "zlib.h"
 
@@ -16,14 +17,6 @@ namespace lanercnn::train {
 namespace {
 
 constexpr char kMagic[8] = {'L', 'R', 'C', 'N', 'S', 'M', 'P', 'L'};
-
-uint64_t Fnv1a(std::string_view s, uint64_t h = 1469598103934665603ull) {
-  for (unsigned char c : s) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  return h;
-}
 
 // Appends little-endian PODs and length-prefixed arrays.
 class Writer {
@@ -400,7 +393,7 @@ uint64_t CacheKey(const model::ModelConfig& config, const scenes::WindowOptions&
        {samples.max_supervised_actors, samples.context_radius_m, samples.seed,
         samples.labels.negative_radius_m, samples.labels.max_positive_distance_m}},
   };
-  return Fnv1a(j.dump());
+  return scenes::StableHash(j.dump());
 }
 
 std::string SerializeSample(const TrainingSample& sample) {

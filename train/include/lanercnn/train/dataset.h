@@ -3,8 +3,8 @@
 //
 // Prepare() walks the recordings of the split (the committed split files),
 // and for each recording whose shard is missing: ingests its map into the
-// store if needed (maps.h), cuts it into windows (scenes::MakeWindows), loads
-// one region covering every window's SampleRegion (a recording's windows all
+// store if needed (mapdb::EnsureMapFile), cuts it into windows
+// (scenes::MakeWindows), loads one region covering every window's SampleRegion (a recording's windows all
 // lie on one map), and encodes and labels every window (BuildSample). Windows
 // that encode no actor or, for training, supervise none are left out of the
 // shard. Recordings are prepared on `threads` worker threads; the result does
@@ -73,9 +73,6 @@ class SampleSet {
   uint64_t bytes_ = 0;
   int64_t prepared_ = 0;
 };
-
-// The sampling rank lanercnn-eval uses for --max-windows/--seed.
-uint64_t WindowSampleRank(std::string_view window_id, uint64_t seed);
 
 }  // namespace lanercnn::train
 
