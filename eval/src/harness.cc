@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_format.h"
+#include "lanercnn/eval/manoeuvre.h"
 #include "lanercnn/mapdb/file_ingest.h"
 #include "lanercnn/mapdb/map_store.h"
 #include "lanercnn/scenes/selection.h"
@@ -76,7 +77,8 @@ absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const Evaluation
     store = std::move(*opened);
   }
 
-  EvaluationResult result{MetricsAccumulator(options.metrics.ks), {}, 0, 0, 0, 0, 0.0};
+  EvaluationResult result{MetricsAccumulator(options.metrics.ks), {}, 0, 0, 0, 0, 0.0,
+                          MetricsAccumulator(options.metrics.ks)};
   // Pass 1: the recordings of the split and the ids of their windows.
   auto listed = scenes::ListSplitRecordings(options.data_dir, options.sources, options.split,
                                             *splits);
@@ -149,6 +151,11 @@ absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const Evaluation
                                             GroundTruthFinalState(window, target), options.metrics);
         if (!metrics.ok()) return metrics.status();
         if (auto s = result.metrics.Add(window.source, window.id, *metrics); !s.ok()) return s;
+        if (auto s = result.by_manoeuvre.Add(ManoeuvreName(ClassifyManoeuvre(window, target)),
+                                             window.id, *metrics);
+            !s.ok()) {
+          return s;
+        }
         if (options.predictions_out != nullptr) {
           *options.predictions_out << PredictionJsonLine(window, target, prediction) << "\n";
         }

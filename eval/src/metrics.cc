@@ -314,9 +314,10 @@ std::string MarkdownText(const std::string& s) {
 
 }  // namespace
 
-std::string MetricsAccumulator::ToMarkdown() const {
+std::string MetricsAccumulator::ToMarkdown(std::string_view row_label) const {
   const std::vector<MetricsRow> rows = Rows();
-  std::string header = "| source | windows | targets |";
+  std::string header =
+      absl::StrFormat("| %s | windows | targets |", MarkdownText(std::string(row_label)));
   std::string rule = "| --- | ---: | ---: |";
   for (size_t k : ks_) {
     header += absl::StrFormat(" minADE%d | minFDE%d | MR%d |", k, k, k);

@@ -214,7 +214,11 @@ int RunEvaluation(const RunArgs& args, const std::string& command_line) {
   auto result = Evaluate(*predictor, options);
   if (tty) std::fputc('\n', stderr);
   if (!result.ok()) return Fail(result.status());
-  const std::string markdown = result->metrics.ToMarkdown();
+  const std::string markdown =
+      result->metrics.ToMarkdown() +
+      "\nBy the manoeuvre of the ground truth (turn: heading change of at least 30 degrees; "
+      "stationary: under 2 m of travel):\n\n" +
+      result->by_manoeuvre.ToMarkdown("manoeuvre");
   std::cout << markdown;
   std::printf("\n%lld recordings, %lld windows, %lld targets in %.1f s (%.1f windows/s); reads: %s\n",
               static_cast<long long>(result->recordings), static_cast<long long>(result->windows),
@@ -247,7 +251,9 @@ int RunEvaluation(const RunArgs& args, const std::string& command_line) {
                         {"windows", result->windows},
                         {"targets", result->targets},
                         {"seconds", result->seconds},
-                        {"metrics", json}};
+                        {"metrics", json},
+                        {"by_manoeuvre", nlohmann::json::parse(result->by_manoeuvre.ToJson(),
+                                                               nullptr, false)}};
   std::ofstream(out / "metrics.json") << doc.dump(2) << "\n";
   std::fprintf(stderr, "wrote %s and %s%s\n", (out / "metrics.md").c_str(),
                (out / "metrics.json").c_str(),

@@ -117,6 +117,19 @@ TEST_F(HarnessTest, ConstantVelocityIsExactOnStraightTracksAndPredictionsRecompu
   EXPECT_NEAR(rows.back().by_k[0].min_fde, fde_sum / n, 1e-9);
   const auto json = nlohmann::json::parse(result->metrics.ToJson());
   EXPECT_EQ(json["rows"].back()["targets"], 12);
+
+  // The manoeuvre breakdown splits the same targets.
+  const auto by_manoeuvre = result->by_manoeuvre.Rows();
+  ASSERT_EQ(by_manoeuvre.back().name, "all");
+  EXPECT_EQ(by_manoeuvre.back().targets, 12);
+  EXPECT_NEAR(by_manoeuvre.back().by_k[0].min_fde, rows.back().by_k[0].min_fde, 1e-12);
+  int64_t split_targets = 0;
+  for (size_t i = 0; i + 1 < by_manoeuvre.size(); ++i) {
+    EXPECT_THAT(by_manoeuvre[i].name,
+                ::testing::AnyOf("stationary", "straight", "left turn", "right turn"));
+    split_targets += by_manoeuvre[i].targets;
+  }
+  EXPECT_EQ(split_targets, 12);
 }
 
 TEST_F(HarnessTest, WindowCapAndListAreDeterministic) {

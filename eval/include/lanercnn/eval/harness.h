@@ -66,6 +66,9 @@ struct EvaluationResult {
   int64_t windows = 0;
   int64_t targets = 0;
   double seconds = 0.0;
+  // The same targets by the manoeuvre of their ground truth (manoeuvre.h;
+  // rows named by ManoeuvreName; its "all" row equals `metrics`' "all" row).
+  MetricsAccumulator by_manoeuvre;
 };
 
 absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const EvaluationOptions& options);

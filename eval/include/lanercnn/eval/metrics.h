@@ -165,12 +165,12 @@ class MetricsAccumulator {
   std::vector<MetricsRow> Rows() const;
 
   // A GitHub-flavoured Markdown table, 3 decimals; columns (docs/evaluation.md):
-  //   source | windows | targets | then for each K: minADE<K> | minFDE<K> |
+  //   <row_label> | windows | targets | then for each K: minADE<K> | minFDE<K> |
   //   MR<K>; then for the largest K: brier-minFDE<K> | INTERACTION MR<K>.
   // With the default ks this is exactly: minADE1, minFDE1, MR1, minADE6,
   // minFDE6, MR6, brier-minFDE6, INTERACTION MR6. When any target had fewer
   // modes than a K, one note line per such K follows the table.
-  std::string ToMarkdown() const;
+  std::string ToMarkdown(std::string_view row_label = "source") const;
 
   // The same rows as JSON (2-space indent), doubles at full round-trip
   // precision; see docs/evaluation.md for the schema.
