@@ -217,7 +217,8 @@ int RunEvaluation(const RunArgs& args, const std::string& command_line) {
   const std::string markdown =
       result->metrics.ToMarkdown() +
       "\nBy the manoeuvre of the ground truth (turn: heading change of at least 30 degrees; "
-      "stationary: under 2 m of travel):\n\n" +
+      "stationary: under 2 m of travel; windows: those with a target of the row, so a window "
+      "counts in each of its rows):\n\n" +
       result->by_manoeuvre.ToMarkdown("manoeuvre");
   std::cout << markdown;
   std::printf("\n%lld recordings, %lld windows, %lld targets in %.1f s (%.1f windows/s); reads: %s\n",
