@@ -3,19 +3,10 @@
 // uploads, bearer-token auth and read-only replicas.
 #include <zlib.h>
 
-#include <fstream>
-
 #include "e2e/e2e_support.h"
 
 namespace lanercnn::testing {
 namespace {
-
-std::string ReadAll(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 std::string Gzip(const std::string& bytes) {
   z_stream zs{};
@@ -49,7 +40,7 @@ TEST(MapServiceE2E, IngestListInfoLanesDelete) {
   EXPECT_GT(first.value.map().stats().total_lane_length(), 600.0);
 
   // The same file gzip-compressed under another id.
-  const std::string gz = Gzip(ReadAll(DemoMapPath()));
+  const std::string gz = Gzip(ReadTextFile(DemoMapPath()));
   auto second = c.IngestMap(UploadHeader("demo_gz", "demo_intersection.osm.gz"), gz);
   ASSERT_TRUE(second.ok()) << second.error.ToString();
   EXPECT_EQ(second.value.lane_count(), 20);
@@ -130,7 +121,7 @@ TEST(MapServiceE2E, IngestListInfoLanesDelete) {
   EXPECT_EQ(conflict.error.reason(), "ERROR_REASON_VERSION_CONFLICT");
   v1::IngestMapHeader must_be_new = UploadHeader("demo_intersection", "demo_intersection.osm");
   must_be_new.set_expected_version(0);
-  EXPECT_EQ(c.IngestMap(must_be_new, ReadAll(DemoMapPath())).error.code, grpc::StatusCode::ABORTED);
+  EXPECT_EQ(c.IngestMap(must_be_new, ReadTextFile(DemoMapPath())).error.code, grpc::StatusCode::ABORTED);
   auto deleted = c.DeleteMap("demo_intersection", 2);
   ASSERT_TRUE(deleted.ok()) << deleted.error.ToString();
   EXPECT_EQ(deleted.value.deleted_version(), 2);
@@ -149,7 +140,7 @@ TEST(MapServiceE2E, BadUploadsAreRefusedAndLeaveTheStoreAlone) {
   auto ts = StartTestServer(config, dir);
   ASSERT_NE(ts, nullptr);
   client::Client& c = *ts->client;
-  const std::string osm = ReadAll(DemoMapPath());
+  const std::string osm = ReadTextFile(DemoMapPath());
 
   auto bad_id = c.IngestMap(UploadHeader("-bad", "x.osm"), osm);
   EXPECT_EQ(bad_id.error.code, grpc::StatusCode::INVALID_ARGUMENT);
