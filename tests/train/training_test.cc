@@ -1,10 +1,12 @@
 // The objective, the optimiser, checkpoints and the training loop.
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 
 #include <torch/torch.h>
 
+#include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "lanercnn/model/engine.h"
 #include "lanercnn/model/safetensors.h"
@@ -226,6 +228,51 @@ TEST(TrainerTest, ResumedRunEqualsAnUninterruptedOne) {
   }
   // The exported weights serve.
   EXPECT_TRUE(model::Engine::Load((tiny->work / "resumed/final.safetensors").string()).ok());
+}
+
+TEST(TrainerTest, ValidatesOncePerStepUnderTheEpochItEnds) {
+  LANERCNN_REQUIRE_DATA("interaction/recorded_trackfiles");
+  auto tiny = MakeTinyData("trainer_val");
+  if (!tiny) GTEST_SKIP() << "no INTERACTION recording";
+  // The same recording once more under another id, listed as val.
+  auto recordings = scenes::ListRecordings(lanercnn::testing::DataDir(), scenes::Source::kInteraction);
+  ASSERT_TRUE(recordings.ok() && !recordings->empty());
+  const scenes::Recording& r = recordings->front();
+  const auto location = r.path.parent_path().filename();
+  std::filesystem::create_symlink(
+      r.path, tiny->data / "interaction/recorded_trackfiles" / location / "vehicle_tracks_999.csv");
+  std::ofstream(tiny->splits / "interaction.txt", std::ios::app)
+      << "val " << location.string() << "/vehicle_tracks_999\n";
+  TrainConfig c;
+  c.data_dir = tiny->data.string();
+  c.splits_dir = tiny->splits.string();
+  c.map_store = (tiny->work / "maps.db").string();
+  c.cache_dir = (tiny->work / "cache").string();
+  c.out_dir = (tiny->work / "run").string();
+  c.max_train_windows = 6;
+  c.val_windows = 2;
+  c.val_every_steps = 3;  // 3 steps per epoch: each epoch end is also a periodic validation.
+  c.epochs = 2;
+  c.batch_windows = 2;
+  c.threads = 1;
+  c.checkpoint_minutes = 0;
+  c.log_every_steps = 100;
+  RunOptions options;
+  std::vector<std::string> lines;
+  options.log = [&](const std::string& l) { lines.push_back(l); };
+  ASSERT_TRUE(RunTraining(c, options).ok());
+  std::vector<std::string> val_lines;
+  std::ifstream val_log(tiny->work / "run/val.jsonl");
+  for (std::string l; std::getline(val_log, l);) val_lines.push_back(l);
+  ASSERT_EQ(val_lines.size(), 2u) << "one validation per step";
+  EXPECT_THAT(val_lines[0], ::testing::HasSubstr(R"({"step": 3, "epoch": 0,)"));
+  EXPECT_THAT(val_lines[1], ::testing::HasSubstr(R"({"step": 6, "epoch": 1,)"));
+  auto said = [&](const std::string& text) {
+    return std::any_of(lines.begin(), lines.end(),
+                       [&](const std::string& l) { return l.find(text) != std::string::npos; });
+  };
+  EXPECT_TRUE(said("epoch 0 done (step 3)"));
+  EXPECT_TRUE(said("epoch 1 done (step 6)"));
 }
 
 }  // namespace

@@ -206,8 +206,10 @@ absl::Status RunTraining(const TrainConfig& config, const RunOptions& options) {
     last_checkpoint = Clock::now();
     return SaveCheckpoint(checkpoint, *network, adam, state);
   };
+  int64_t last_validated_step = -1;
   auto validate = [&]() -> absl::Status {
-    if (!val) return absl::OkStatus();
+    if (!val || last_validated_step == state.step) return absl::OkStatus();
+    last_validated_step = state.step;
     const model::NetworkWeights weights = network->ToWeights();
     auto m = Validate(weights, *val);
     if (!m.ok()) return m.status();
@@ -306,10 +308,12 @@ absl::Status RunTraining(const TrainConfig& config, const RunOptions& options) {
       }
     }
     if (stopped) break;
-    ++state.epoch;
-    state.position = 0;
+    // Validated under the epoch it ends (once, when the periodic validation
+    // fell on this step too).
     log(absl::StrFormat("epoch %d done (step %d)", state.epoch, state.step));
     if (absl::Status s = validate(); !s.ok()) return s;
+    ++state.epoch;
+    state.position = 0;
     if (absl::Status s = save(); !s.ok()) return s;
   }
   {
