@@ -68,8 +68,9 @@ Manoeuvre ClassifyManoeuvre(const scenes::Window& window, const scenes::WindowTr
   std::optional<double> start = HeadingInto(s, 0, present, options.heading_baseline_m);
   if (!start) start = s[present].heading;
   if (!start) start = HeadingOutOf(s, present, end, options.heading_baseline_m);
-  // travel >= min_travel_m > 0, so the future path has a final direction.
   std::optional<double> finish = HeadingInto(s, present, end, options.heading_baseline_m);
+  // Either is missing only for a path that never gets `heading_baseline_m`
+  // from its start or end (a loop back onto itself): no turn to speak of.
   if (!start || !finish) return Manoeuvre::kStraight;
   const double change = WrapToPi(*finish - *start);
   if (change >= options.turn_rad) return Manoeuvre::kLeftTurn;
