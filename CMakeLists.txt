@@ -47,6 +47,7 @@ if(LANERCNN_BUILD_TRAINER)
 endif()
 
 # ---- Modules (dependencies point down DESIGN.md's table) ------------------------
+add_subdirectory(base)
 add_subdirectory(proto)
 add_subdirectory(mapdb)
 add_subdirectory(scenes)

@@ -38,8 +38,9 @@ if(LANERCNN_TSAN)
 endif()
 if(LANERCNN_SANITIZE)
   target_compile_options(lanercnn_options INTERFACE
-    -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
-  target_link_options(lanercnn_options INTERFACE -fsanitize=address,undefined)
+    -fsanitize=address,undefined,float-cast-overflow -fno-omit-frame-pointer
+    -fno-sanitize-recover=undefined,float-cast-overflow)
+  target_link_options(lanercnn_options INTERFACE -fsanitize=address,undefined,float-cast-overflow)
 endif()
 
 # lanercnn_add_library(NAME DIR [DEPS ...]): a module library whose sources are

@@ -3,4 +3,4 @@ lanercnn_add_library(lanercnn_mapdb ${CMAKE_CURRENT_SOURCE_DIR}
   PRIVATE_DEPS pugixml::pugixml nlohmann_json::nlohmann_json PROJ::proj ZLIB::ZLIB spdlog::spdlog)
 
 add_executable(lanercnn-map ${CMAKE_CURRENT_SOURCE_DIR}/tools/map_cli.cc)
-target_link_libraries(lanercnn-map PRIVATE lanercnn_mapdb CLI11::CLI11 nlohmann_json::nlohmann_json spdlog::spdlog)
+target_link_libraries(lanercnn-map PRIVATE lanercnn_mapdb lanercnn_base CLI11::CLI11 nlohmann_json::nlohmann_json spdlog::spdlog)

@@ -3,15 +3,23 @@
 # data through $LANERCNN_DATA (default ../shared/data beside the checkout).
 set(LANERCNN_DEFAULT_DATA "${CMAKE_SOURCE_DIR}/../shared/data")
 
+# The helpers every suite shares (fixture and data paths, temp dirs), built once.
+add_library(lanercnn_test_support STATIC ${CMAKE_CURRENT_SOURCE_DIR}/test_support.cc)
+target_include_directories(lanercnn_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(lanercnn_test_support PUBLIC GTest::gtest lanercnn_options)
+target_compile_definitions(lanercnn_test_support PRIVATE
+  LANERCNN_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+  LANERCNN_DEFAULT_DATA="${LANERCNN_DEFAULT_DATA}")
+
 function(lanercnn_add_tests module)
   cmake_parse_arguments(ARG "" "" "DEPS" ${ARGN})
   file(GLOB _tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.cc)
   foreach(_t ${_tests})
     get_filename_component(_name ${_t} NAME_WE)
     set(_target ${module}_${_name})
-    add_executable(${_target} ${_t} ${CMAKE_CURRENT_SOURCE_DIR}/test_support.cc)
-    target_include_directories(${_target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-    target_link_libraries(${_target} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gmock GTest::gtest_main)
+    add_executable(${_target} ${_t})
+    target_link_libraries(${_target} PRIVATE ${ARG_DEPS} lanercnn_test_support GTest::gtest
+                          GTest::gmock GTest::gtest_main)
     target_compile_definitions(${_target} PRIVATE
       LANERCNN_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
       LANERCNN_DEFAULT_DATA="${LANERCNN_DEFAULT_DATA}"
@@ -22,6 +30,7 @@ function(lanercnn_add_tests module)
   endforeach()
 endfunction()
 
+lanercnn_add_tests(base DEPS lanercnn_base)
 lanercnn_add_tests(mapdb DEPS lanercnn_mapdb nlohmann_json::nlohmann_json)
 foreach(_module scenes model eval train)
   if(TARGET lanercnn_${_module})

@@ -12,6 +12,33 @@
 #include "grpcpp/security/credentials.h"
 
 namespace lanercnn::client {
+
+std::string ServiceConfigJson(int max_attempts) {
+  std::string retry;
+  if (max_attempts > 1) {
+    retry = absl::StrFormat(R"(,
+  "methodConfig": [{
+    "name": [
+      {"service": "lanercnn.v1.Forecaster", "method": "Predict"},
+      {"service": "lanercnn.v1.MapService", "method": "ListMaps"},
+      {"service": "lanercnn.v1.MapService", "method": "GetMap"},
+      {"service": "lanercnn.v1.MapService", "method": "QueryLanes"},
+      {"service": "lanercnn.v1.Admin", "method": "GetServerStatus"}
+    ],
+    "retryPolicy": {
+      "maxAttempts": %d,
+      "initialBackoff": "0.1s",
+      "maxBackoff": "1s",
+      "backoffMultiplier": 2,
+      "retryableStatusCodes": ["UNAVAILABLE"]
+    }
+  }])",
+                            std::min(max_attempts, 5));
+  }
+  return R"({"loadBalancingConfig": [{"round_robin": {}}])" + retry + "}";
+}
+
+
 namespace {
 
 std::string Sha256Hex(const std::string& bytes) {
@@ -188,6 +215,7 @@ Client::Client(ClientOptions options) : options_(std::move(options)) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(options_.max_receive_message_bytes);
   args.SetMaxSendMessageSize(-1);
+  args.SetServiceConfigJSON(ServiceConfigJson(options_.max_attempts));
   if (!options_.tls_server_name.empty()) {
     args.SetSslTargetNameOverride(options_.tls_server_name);
   }

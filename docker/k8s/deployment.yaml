@@ -1,6 +1,7 @@
-# LaneRCNN forecasting replicas. Each pod serves a read-only copy of the map
-# store (the `lanercnn-maps` claim, written by the ingest Job in
-# ingest-job.yaml) and the model from the `lanercnn-models` claim.
+# LaneRCNN forecasting replicas. Each pod serves the map store release that
+# /data/current pointed at when it started (the `lanercnn-maps` claim,
+# published by the Job in ingest-job.yaml; a rollout moves pods to a newer
+# release) and the model from the `lanercnn-models` claim.
 #
 # Readiness and liveness use the kubelet's native gRPC probe (Kubernetes >=
 # 1.24) against grpc.health.v1: a pod is Ready only once its store is open
@@ -46,9 +47,8 @@ spec:
           args:
             - --listen=0.0.0.0:50051
             - --metrics-listen=0.0.0.0:9090
-            - --store=/data/maps.db
+            - --store=/data/current
             - --read-only
-            - --map-refresh-seconds=5
             - --weights=/models/lanercnn_interaction.safetensors
             - --auth-token-file=/etc/lanercnn/token
             - --log-format=json
@@ -57,11 +57,14 @@ spec:
               containerPort: 50051
             - name: metrics
               containerPort: 9090
+          # The server sizes its worker pool from the CPU limit (the cgroup
+          # quota), not from the node's cores.
           resources:
             requests:
               cpu: "2"
               memory: 2Gi
             limits:
+              cpu: "2"
               memory: 4Gi
           startupProbe:
             grpc:

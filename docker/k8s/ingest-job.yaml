@@ -1,11 +1,20 @@
-# Map ingestion: writes maps into the store file on the `lanercnn-maps` claim
-# with lanercnn-map (the same importers and code path as
-# MapService.IngestMap). Replicas mount the claim read-only and see a new
-# map version within --map-refresh-seconds.
+# Map delivery: publishes a new immutable release of the map store on the
+# `lanercnn-maps` claim with `lanercnn-map publish` (the same importers and
+# code path as MapService.IngestMap). The release is a new file named by its
+# content (/data/releases/maps-<sha256>.db), made from a copy of the current
+# one, sealed, and only then linked as /data/current by an atomic rename.
+# Nothing is ever written into a file a replica has open: replicas open
+# /data/current read-only and hold the release it pointed at until they
+# restart, so re-ingesting cannot corrupt what they read (SQLite's immutable
+# mode requires exactly that). Roll the replicas onto the new release with
+#   kubectl rollout restart deployment/lanercnn-server
+# (maxUnavailable 0: new pods are Ready before old ones go). The newest
+# releases besides the current one stay for replicas still reading them
+# (--keep; deleting an open one is safe, its readers keep their descriptor).
 #
-# SQLite needs a filesystem with working locks: on network storage that does
-# not provide them, run this Job while no replica is up, or write a fresh
-# file and roll the Deployment (kubectl rollout restart deployment/lanercnn-server).
+# Models reach /models the same way: a new weights file per release, named by
+# its content, never overwritten in place; point the Deployment's --weights
+# (or the model repository's next version directory) at it and roll out.
 apiVersion: batch/v1
 kind: Job
 metadata:
@@ -25,7 +34,7 @@ spec:
         - name: ingest
           image: lanercnn-server:latest
           command: ["lanercnn-map"]
-          args: ["ingest", "--db", "/data/maps.db", "/usr/share/lanercnn/demo_intersection.osm"]
+          args: ["publish", "--root", "/data", "/usr/share/lanercnn/demo_intersection.osm"]
           securityContext:
             allowPrivilegeEscalation: false
             readOnlyRootFilesystem: true

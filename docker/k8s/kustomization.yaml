@@ -6,4 +6,5 @@ resources:
   - deployment.yaml
   - service.yaml
   - hpa.yaml
+  - pdb.yaml
   - ingest-job.yaml

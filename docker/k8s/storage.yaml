@@ -1,4 +1,9 @@
-# Claims the Deployment and the ingest Job use, and the write token.
+# Claims the Deployment and the ingest Job use.
+#
+# The write token is not here: a placeholder applied by `kubectl apply -k`
+# would be a known token. Create it before the first apply, e.g.
+#   kubectl create secret generic lanercnn-token --from-literal=token=$(openssl rand -hex 32)
+# Until it exists the pods do not start (CreateContainerConfigError names it).
 # Pick a storage class whose volumes can be mounted by every replica
 # (ReadOnlyMany for the pods; the Job mounts the maps claim read-write).
 apiVersion: v1
@@ -20,14 +25,3 @@ spec:
   resources:
     requests:
       storage: 1Gi
----
-# Replace the value (kubectl create secret generic lanercnn-token
-# --from-literal=token=$(openssl rand -hex 32)); this placeholder is not a
-# usable token.
-apiVersion: v1
-kind: Secret
-metadata:
-  name: lanercnn-token
-type: Opaque
-stringData:
-  token: replace-me

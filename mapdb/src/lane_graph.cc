@@ -94,7 +94,7 @@ absl::Status ValidateLaneGraph(const LaneGraph& graph, std::string_view source) 
     }
     if (length > kMaxLaneLengthM) {
       return absl::InvalidArgumentError(absl::StrFormat(
-          "%s: lane %s: centerline is %.0f m long, more than the %.0f m a lane may be (a "
+          "%s: lane %s: centerline is %.6g m long, more than the %.6g m a lane may be (a "
           "coordinate is likely wrong)",
           source, lane.source_id, length, kMaxLaneLengthM));
     }

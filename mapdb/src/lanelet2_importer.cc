@@ -286,11 +286,11 @@ absl::Status Importer::ChooseFrameAndProject() {
                         "UTM zone 31N of lat 0, lon 0";
   } else if (options_.origin_lat.has_value()) {
     frame.description = absl::StrFormat(
-        "UTM zone %d%s (WGS84) minus the given origin lat %.9f, lon %.9f", frame.utm_zone,
+        "UTM zone %d%s (WGS84) minus the given origin lat %.9g, lon %.9g", frame.utm_zone,
         hemisphere, origin_lat, origin_lon);
   } else {
     frame.description = absl::StrFormat(
-        "UTM zone %d%s (WGS84) minus the mean of the map's %d nodes, lat %.9f, lon %.9f",
+        "UTM zone %d%s (WGS84) minus the mean of the map's %d nodes, lat %.9g, lon %.9g",
         frame.utm_zone, hemisphere, nodes_.size(), origin_lat, origin_lon);
   }
   for (auto& [id, node] : nodes_) {

@@ -61,7 +61,7 @@ absl::StatusOr<Point2> UtmProjector::Forward(double lat_deg, double lon_deg) con
     const int err = proj_errno(state_->projection);
     proj_errno_reset(state_->projection);
     return absl::InvalidArgumentError(
-        absl::StrFormat("cannot project lat %.9f lon %.9f to %s: %s", lat_deg, lon_deg,
+        absl::StrFormat("cannot project lat %.9g lon %.9g to %s: %s", lat_deg, lon_deg,
                         definition_, proj_context_errno_string(state_->context, err)));
   }
   return Point2{out.xy.x, out.xy.y};
@@ -74,7 +74,7 @@ absl::StatusOr<LatLon> UtmProjector::Inverse(double easting, double northing) co
     const int err = proj_errno(state_->projection);
     proj_errno_reset(state_->projection);
     return absl::InvalidArgumentError(
-        absl::StrFormat("cannot invert easting %.3f northing %.3f from %s: %s", easting, northing,
+        absl::StrFormat("cannot invert easting %.10g northing %.10g from %s: %s", easting, northing,
                         definition_, proj_context_errno_string(state_->context, err)));
   }
   return LatLon{proj_todeg(out.lp.phi), proj_todeg(out.lp.lam)};

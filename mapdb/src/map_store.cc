@@ -2,6 +2,7 @@
 #include "lanercnn/mapdb/map_store.h"
 
 #include <errno.h>
+#include <fcntl.h>
 #include <openssl/evp.h>
 #include <sqlite3.h>
 #include <unistd.h>
@@ -280,14 +281,22 @@ class MapStore::Connection {
     statements_.clear();
     sqlite3_close_v2(db_);
   }
+  // `pinned` (non-empty) is the file name to open instead of `path`: a
+  // snapshot's release, held open by the store (see MapStore::Open).
   static absl::StatusOr<std::unique_ptr<Connection>> Open(const std::string& path,
-                                                          const Options& options) {
+                                                          const Options& options,
+                                                          const std::string& pinned = "") {
     auto c = std::unique_ptr<Connection>(new Connection());
     int flags = SQLITE_OPEN_NOMUTEX;
     flags |= options.read_only ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE;
     if (!options.read_only && options.create_if_missing) flags |= SQLITE_OPEN_CREATE;
     std::string name = path;
-    if (options.read_only && FolderWriteError(path) == EROFS) {
+    if (!pinned.empty()) {
+      // Never written again: no locks, no -shm, and the same release for
+      // every connection whatever the path points at later.
+      name = ImmutableUri(pinned);
+      flags |= SQLITE_OPEN_URI;
+    } else if (options.read_only && FolderWriteError(path) == EROFS) {
       // A WAL store needs its -shm file, which read-only media cannot hold;
       // nothing can change the file there, so SQLite may treat it as
       // immutable and read it without one.
@@ -351,13 +360,46 @@ class MapStore::Lease {
 
 MapStore::MapStore(std::string path, Options options)
     : path_(std::move(path)), options_(options) {}
-MapStore::~MapStore() = default;
+MapStore::~MapStore() {
+  pool_.clear();
+  if (pinned_fd_ >= 0) ::close(pinned_fd_);
+}
+
+absl::Status MapStore::Seal() {
+  if (options_.read_only) return absl::FailedPreconditionError("Seal needs a writable store");
+  LANERCNN_ASSIGN_OR_RETURN(c, Borrow());
+  // Everything into the main file, then rollback-journal mode: the file
+  // alone holds the store, as an immutable reader needs.
+  LANERCNN_RETURN_IF_ERROR(Exec(c->db(), "PRAGMA wal_checkpoint(TRUNCATE)"));
+  LANERCNN_RETURN_IF_ERROR(Exec(c->db(), "PRAGMA journal_mode = DELETE"));
+  return absl::OkStatus();
+}
 
 absl::StatusOr<std::unique_ptr<MapStore>> MapStore::Open(const std::string& path,
                                                          Options options) {
   auto store = std::unique_ptr<MapStore>(new MapStore(path, options));
   if (!options.read_only) LANERCNN_RETURN_IF_ERROR(CheckWritable(path));
-  LANERCNN_ASSIGN_OR_RETURN(c, Connection::Open(path, options));
+  std::error_code link_error;
+  if (options.read_only && std::filesystem::is_symlink(path, link_error)) {
+    // A published snapshot (lanercnn-map publish): hold the release the link
+    // points at now, by descriptor, so that re-pointing the link or deleting
+    // an old release never changes what this store reads.
+    std::error_code ec;
+    const std::filesystem::path release = std::filesystem::canonical(path, ec);
+    if (ec) {
+      return absl::NotFoundError(absl::StrFormat(
+          "cannot open map store %s: the link points at %s, which does not exist", path,
+          std::filesystem::read_symlink(path, ec).string()));
+    }
+    store->pinned_fd_ = ::open(release.c_str(), O_RDONLY | O_CLOEXEC);
+    if (store->pinned_fd_ < 0) {
+      return absl::NotFoundError(absl::StrFormat("cannot open map store %s (release %s): %s", path,
+                                                 release.string(), std::strerror(errno)));
+    }
+    store->pinned_ = absl::StrFormat("/proc/self/fd/%d", store->pinned_fd_);
+    store->release_ = release.string();
+  }
+  LANERCNN_ASSIGN_OR_RETURN(c, Connection::Open(path, options, store->pinned_));
   if (!options.read_only) {
     LANERCNN_RETURN_IF_ERROR(Exec(c->db(), "PRAGMA journal_mode = WAL"));
     LANERCNN_RETURN_IF_ERROR(Exec(c->db(), "PRAGMA synchronous = NORMAL"));
@@ -397,7 +439,7 @@ absl::StatusOr<MapStore::Lease> MapStore::Borrow() {
       return Lease(this, std::move(c));
     }
   }
-  LANERCNN_ASSIGN_OR_RETURN(c, Connection::Open(path_, options_));
+  LANERCNN_ASSIGN_OR_RETURN(c, Connection::Open(path_, options_, pinned_));
   return Lease(this, std::move(c));
 }
 

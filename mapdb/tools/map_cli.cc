@@ -10,10 +10,13 @@
 //
 // Exit codes: 0 success, 1 a command failed (the message names the file and
 // element), 2 bad command line.
+#include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <string>
@@ -23,6 +26,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_format.h"
+#include "lanercnn/base/text.h"
 #include "lanercnn/mapdb/file_io.h"
 #include "lanercnn/mapdb/geojson.h"
 #include "lanercnn/mapdb/importer.h"
@@ -32,7 +36,8 @@ namespace lanercnn::mapdb {
 namespace {
 
 int Fail(const absl::Status& status) {
-  std::cerr << "lanercnn-map: error: " << status.message() << "\n";
+  // Messages quote input files: their control bytes are shown, not sent to the terminal.
+  std::cerr << "lanercnn-map: error: " << base::EscapeControl(std::string(status.message())) << "\n";
   return 1;
 }
 
@@ -95,9 +100,11 @@ struct IngestArgs {
   std::string origin;
   std::vector<std::string> files;
   bool verbose = false;
+  bool seal = false;  // Leave the store in one file, ready to publish.
 };
 
-int RunIngest(const std::string& db, const IngestArgs& args) {
+// Ingests args.files into `db` (1: a file failed, 2: bad arguments).
+int IngestFiles(const std::string& db, const IngestArgs& args) {
   if (!args.map_id.empty() && args.files.size() != 1) {
     std::cerr << "lanercnn-map: error: --map-id needs exactly one FILE\n";
     return 2;
@@ -113,6 +120,12 @@ int RunIngest(const std::string& db, const IngestArgs& args) {
     }
     options.origin_lat = lat;
     options.origin_lon = lon;
+  }
+  if (std::filesystem::is_symlink(db)) {
+    std::cerr << "lanercnn-map: error: " << db
+              << " is a link to a published snapshot, which is never written; use "
+                 "`lanercnn-map publish --root DIR` to publish a new release\n";
+    return 2;
   }
   auto store = OpenStore(db, false);
   if (!store.ok()) return Fail(store.status());
@@ -146,7 +159,9 @@ int RunIngest(const std::string& db, const IngestArgs& args) {
         static_cast<long long>(info->inferred_relation_count), info->warnings.size(),
         info->ingest_seconds);
     const size_t shown = args.verbose ? info->warnings.size() : std::min<size_t>(3, info->warnings.size());
-    for (size_t i = 0; i < shown; ++i) std::printf("  warning: %s\n", info->warnings[i].c_str());
+    for (size_t i = 0; i < shown; ++i) {
+      std::printf("  warning: %s\n", base::EscapeControl(info->warnings[i]).c_str());
+    }
     if (shown < info->warnings.size()) {
       std::printf("  ... %zu more warnings (--verbose shows all)\n", info->warnings.size() - shown);
     }
@@ -155,7 +170,82 @@ int RunIngest(const std::string& db, const IngestArgs& args) {
     std::cerr << absl::StrFormat("lanercnn-map: %d of %d files failed\n", failures,
                                  args.files.size());
   }
+  if (failures == 0 && args.seal) {
+    if (absl::Status sealed = (*store)->Seal(); !sealed.ok()) return Fail(sealed);
+  }
   return failures == 0 ? 0 : 1;
+}
+
+int RunIngest(const std::string& db, const IngestArgs& args) { return IngestFiles(db, args); }
+
+// Publishes a new release of the store under `root`: root/current is a
+// symbolic link to root/releases/maps-<sha256 prefix>.db. The release is
+// made from a copy of the current one (or a new store), ingested, sealed,
+// named by its content and only then linked, by an atomic rename of the
+// link; a failure leaves root/current as it was. Releases are never written
+// again, so readers holding an old one (servers opened on root/current
+// before) keep a consistent store; the `keep` newest releases besides the
+// current one stay on disk for them.
+int RunPublish(const std::string& root, IngestArgs args, int keep) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::path dir(root), releases = dir / "releases", link = dir / "current";
+  fs::create_directories(releases, ec);
+  if (ec) {
+    return Fail(absl::UnavailableError(
+        absl::StrFormat("cannot create %s: %s", releases.string(), ec.message())));
+  }
+  const fs::path incoming = releases / absl::StrFormat(".incoming-%d.db", ::getpid());
+  fs::remove(incoming, ec);
+  if (fs::exists(link)) {
+    const fs::path current = fs::canonical(link, ec);
+    if (ec || !fs::copy_file(current, incoming, ec)) {
+      return Fail(absl::UnavailableError(absl::StrFormat(
+          "cannot copy the current release %s: %s", link.string(), ec.message())));
+    }
+  }
+  args.seal = true;
+  const int rc = IngestFiles(incoming.string(), args);
+  if (rc != 0) {
+    fs::remove(incoming, ec);
+    std::cerr << "lanercnn-map: nothing published; " << link.string() << " is unchanged\n";
+    return rc;
+  }
+  auto bytes = ReadFile(incoming.string());
+  if (!bytes.ok()) return Fail(bytes.status());
+  const std::string name = "maps-" + Sha256Hex(*bytes).substr(0, 16) + ".db";
+  if (fs::exists(releases / name)) {
+    fs::remove(incoming, ec);  // The same content is published already.
+  } else {
+    fs::rename(incoming, releases / name, ec);
+    if (ec) return Fail(absl::UnavailableError(absl::StrFormat("rename: %s", ec.message())));
+  }
+  // The link is replaced atomically: readers see the old release or the new.
+  const fs::path next_link = dir / absl::StrFormat(".current-%d", ::getpid());
+  fs::remove(next_link, ec);
+  fs::create_symlink(fs::path("releases") / name, next_link, ec);
+  if (!ec) fs::rename(next_link, link, ec);
+  if (ec) {
+    fs::remove(next_link, ec);
+    return Fail(absl::UnavailableError(absl::StrFormat("cannot re-point %s", link.string())));
+  }
+  if (const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY); fd >= 0) {
+    ::fsync(fd);
+    ::close(fd);
+  }
+  // Old releases beyond `keep`, oldest first. Deleting one that a server
+  // still holds is safe: it reads it through its open descriptor.
+  std::vector<std::pair<fs::file_time_type, fs::path>> old;
+  for (const auto& e : fs::directory_iterator(releases, ec)) {
+    const std::string n = e.path().filename().string();
+    if (n.rfind("maps-", 0) == 0 && n != name) old.emplace_back(e.last_write_time(ec), e.path());
+  }
+  std::sort(old.begin(), old.end());
+  for (size_t i = 0; i + static_cast<size_t>(std::max(keep, 0)) < old.size(); ++i) {
+    fs::remove(old[i].second, ec);
+  }
+  std::printf("published %s as %s\n", (releases / name).c_str(), link.c_str());
+  return 0;
 }
 
 int RunList(const std::string& db, bool json) {
@@ -208,7 +298,7 @@ int RunInfo(const std::string& db, const std::string& map_id, bool json) {
               static_cast<long long>(m.inferred_relation_count));
   std::printf("ingested   %s in %.2f s\nwarnings   %zu\n", m.ingested_at.c_str(), m.ingest_seconds,
               m.warnings.size());
-  for (const std::string& w : m.warnings) std::printf("  %s\n", w.c_str());
+  for (const std::string& w : m.warnings) std::printf("  %s\n", base::EscapeControl(w).c_str());
   return 0;
 }
 
@@ -358,6 +448,23 @@ int main(int argc, char** argv) {
   ingest_cmd->add_option("files", ingest.files, "Map files (.osm, .xml, .json, .csv; .gz accepted)")
       ->required();
 
+  IngestArgs publish;
+  std::string root;
+  int keep = 3;
+  auto* publish_cmd = app.add_subcommand(
+      "publish", "Ingest map files into a new immutable release of a store and link it as current");
+  publish_cmd->add_option("--root", root, "Folder holding current (a link) and releases/")
+      ->required();
+  publish_cmd->add_option("--format", publish.format,
+                          "auto, lanelet2_osm, commonroad_xml, argoverse2_json or argoverse1_csv")
+      ->default_val("auto");
+  publish_cmd->add_option("--map-id", publish.map_id, "Map id (default: the file name without extensions)");
+  publish_cmd->add_option("--origin", publish.origin, "Lanelet2: geodetic origin LAT,LON of the local frame");
+  publish_cmd->add_option("--keep", keep, "Older releases to keep for servers still reading them")
+      ->default_val(3);
+  publish_cmd->add_option("files", publish.files, "Map files (.osm, .xml, .json, .csv; .gz accepted)")
+      ->required();
+
   auto* list_cmd = app.add_subcommand("list", "List the maps in the store");
   list_cmd->add_option("--db", db, "Map store file")->required();
   list_cmd->add_flag("--json", json, "Print JSON");
@@ -403,6 +510,7 @@ int main(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : 2;
   }
   if (*ingest_cmd) return RunIngest(db, ingest);
+  if (*publish_cmd) return RunPublish(root, publish, keep);
   if (*list_cmd) return RunList(db, json);
   if (*info_cmd) return RunInfo(db, map_id, json);
   if (*query_cmd) return RunQuery(db, map_id, bbox, point, radius, json);

@@ -54,30 +54,38 @@ void AdminService::FillStatus(ServerCore& core, bool include_maps, v1::ServerSta
 }
 
 grpc::ServerUnaryReactor* AdminService::ReloadModel(grpc::CallbackServerContext* context,
-                                                    const v1::ReloadModelRequest* request,
-                                                    v1::ReloadModelResponse* response) {
-  const auto received = Clock::now();
-  core_.busy_calls.fetch_add(1);
-  auto* reactor = context->DefaultReactor();
+                                                    const grpc::ByteBuffer* request,
+                                                    grpc::ByteBuffer* response) {
+  return StartUnary<v1::ReloadModelRequest, v1::ReloadModelResponse>(
+      core_, "ReloadModel", request, response,
+      [this, context](ReloadCall* call, Clock::time_point received) {
+        ServeReload(context, call, received);
+      });
+}
+
+void AdminService::ServeReload(grpc::CallbackServerContext* context, ReloadCall* call,
+                               Clock::time_point received) {
+  const v1::ReloadModelRequest* request = &call->request;
+  v1::ReloadModelResponse* response = &call->response;
   if (core_.state() == v1::SERVING_STATE_DRAINING) {
-    FinishUnary(core_, reactor, "ReloadModel", received,
+    FinishUnary(core_, call, "ReloadModel", received,
                 Unavailable(v1::ERROR_REASON_DRAINING, "the server is draining", 0.1));
-    return reactor;
+    return;
   }
   // The token applies as for map writes; read_only is about the map store, so
   // a read-only replica may still reload its model.
   const WriteAuthorizer token_only(core_.config().auth_token, false);
   if (RpcError e = token_only.Check(context->client_metadata()); !e.ok()) {
-    FinishUnary(core_, reactor, "ReloadModel", received, e);
-    return reactor;
+    FinishUnary(core_, call, "ReloadModel", received, e);
+    return;
   }
   if (!core_.loaded()) {
-    FinishUnary(core_, reactor, "ReloadModel", received, core_.CheckAccepting());
-    return reactor;
+    FinishUnary(core_, call, "ReloadModel", received, core_.CheckAccepting());
+    return;
   }
   std::optional<int64_t> version;
   if (request->has_version()) version = request->version();
-  const bool queued = core_.map_pool().TrySubmit([this, reactor, response, received, version] {
+  const bool queued = core_.map_pool().TrySubmit([this, call, response, received, version] {
     ModelRegistry::ReloadOutcome out = core_.models().Reload(version);
     if (out.error.ok()) *response = out.response;
     LogFields f;
@@ -85,24 +93,24 @@ grpc::ServerUnaryReactor* AdminService::ReloadModel(grpc::CallbackServerContext*
       f.Add("model_version", static_cast<int64_t>(out.response.model().version()))
           .Add("weights_sha256", out.response.model().weights_sha256());
     }
-    FinishUnary(core_, reactor, "ReloadModel", received, out.error, f);
+    FinishUnary(core_, call, "ReloadModel", received, out.error, f);
   });
   if (!queued) {
-    FinishUnary(core_, reactor, "ReloadModel", received,
+    FinishUnary(core_, call, "ReloadModel", received,
                 Unavailable(v1::ERROR_REASON_DRAINING, "the server is shutting down", 0.1));
   }
-  return reactor;
 }
 
-grpc::ServerUnaryReactor* AdminService::GetServerStatus(grpc::CallbackServerContext* context,
-                                                        const v1::GetServerStatusRequest* request,
-                                                        v1::ServerStatus* response) {
-  const auto received = Clock::now();
-  core_.busy_calls.fetch_add(1);
-  auto* reactor = context->DefaultReactor();
-  FillStatus(core_, request->include_maps(), *response);
-  FinishUnary(core_, reactor, "GetServerStatus", received, RpcError{});
-  return reactor;
+grpc::ServerUnaryReactor* AdminService::GetServerStatus(grpc::CallbackServerContext*,
+                                                        const grpc::ByteBuffer* request,
+                                                        grpc::ByteBuffer* response) {
+  using StatusCall = TypedUnaryCall<v1::GetServerStatusRequest, v1::ServerStatus>;
+  return StartUnary<v1::GetServerStatusRequest, v1::ServerStatus>(
+      core_, "GetServerStatus", request, response,
+      [this](StatusCall* call, Clock::time_point received) {
+        FillStatus(core_, call->request.include_maps(), call->response);
+        FinishUnary(core_, call, "GetServerStatus", received, RpcError{});
+      });
 }
 
 }  // namespace lanercnn::server

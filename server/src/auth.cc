@@ -1,6 +1,7 @@
 #include "lanercnn/server/auth.h"
 
 #include <cctype>
+#include <iterator>
 
 namespace lanercnn::server {
 
@@ -39,9 +40,17 @@ RpcError WriteAuthorizer::CheckHeader(std::string_view value, bool present) cons
 
 RpcError WriteAuthorizer::Check(
     const std::multimap<grpc::string_ref, grpc::string_ref>& metadata) const {
-  const auto it = metadata.find("authorization");
-  if (it == metadata.end()) return CheckHeader({}, false);
-  return CheckHeader(std::string_view(it->second.data(), it->second.size()), true);
+  const auto [first, last] = metadata.equal_range("authorization");
+  if (first == last) return CheckHeader({}, false);
+  if (std::next(first) != last) {
+    // Proxies and servers disagree on which of several values counts; a
+    // caller that sends two is refused rather than judged by one of them.
+    if (read_only_) return ReadOnly();
+    if (token_.empty()) return RpcError{};
+    return Unauthenticated(
+        "malformed authorization metadata: sent more than once; send one 'Bearer <token>'");
+  }
+  return CheckHeader(std::string_view(first->second.data(), first->second.size()), true);
 }
 
 }  // namespace lanercnn::server

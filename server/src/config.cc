@@ -7,9 +7,14 @@
 #include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
+#include <thread>
 
+#include "absl/strings/ascii.h"
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
 
 namespace lanercnn::server {
 namespace {
@@ -180,6 +185,7 @@ absl::Status ParseConfigJson(std::string_view text, ServerConfig& c) {
   r.Custom("tls", [&c](const Json& v, const std::string&) { return ApplyTls(v, c.tls); });
   r.String("metrics_listen", c.metrics_listen);
   r.Double("drain_timeout_seconds", c.drain_timeout_seconds);
+  r.Double("max_connection_age_seconds", c.max_connection_age_seconds);
   r.String("log_level", c.log_level);
   r.String("log_format", c.log_format);
   r.Bool("reflection", c.reflection);
@@ -221,6 +227,9 @@ absl::Status ValidateConfig(const ServerConfig& c) {
             "used only with tls.cert_file"),
       Range(std::isfinite(c.drain_timeout_seconds) && c.drain_timeout_seconds >= 0,
             "drain_timeout_seconds", ">= 0"),
+      Range(std::isfinite(c.max_connection_age_seconds) && c.max_connection_age_seconds >= 0 &&
+                c.max_connection_age_seconds <= 86400,
+            "max_connection_age_seconds", "in [0, 86400]"),
       Range(c.log_format == "text" || c.log_format == "json", "log_format", "text or json"),
       Range(c.log_level == "trace" || c.log_level == "debug" || c.log_level == "info" ||
                 c.log_level == "warn" || c.log_level == "error" || c.log_level == "off",
@@ -274,6 +283,60 @@ absl::Status ResolveAuthToken(ServerConfig& config) {
   }
   config.auth_token = line;
   return absl::OkStatus();
+}
+
+std::string WeakTokenWarning(const std::string& token) {
+  if (token.empty() || token.size() >= kMinStrongTokenBytes) return "";
+  return absl::StrFormat(
+      "the auth token is %d bytes long, so it can be guessed; use at least %d random bytes "
+      "(e.g. openssl rand -hex 32)",
+      token.size(), kMinStrongTokenBytes);
+}
+
+namespace {
+
+std::optional<std::string> ReadSmallFile(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return std::nullopt;
+  std::string line;
+  std::getline(in, line);
+  return line;
+}
+
+std::optional<double> PositiveNumber(const std::string& text) {
+  double v = 0;
+  if (!absl::SimpleAtod(text, &v) || !(v > 0) || !std::isfinite(v)) return std::nullopt;
+  return v;
+}
+
+}  // namespace
+
+std::optional<double> CgroupCpuQuota(const std::optional<std::string>& cpu_max,
+                                     const std::optional<std::string>& cfs_quota_us,
+                                     const std::optional<std::string>& cfs_period_us) {
+  if (cpu_max.has_value()) {
+    // "max 100000" (no limit) or "<quota> <period>" in microseconds.
+    const std::vector<std::string> parts = absl::StrSplit(*cpu_max, ' ', absl::SkipWhitespace());
+    if (parts.size() != 2 || parts[0] == "max") return std::nullopt;
+    const auto quota = PositiveNumber(parts[0]);  // -1 in v1 means none: not positive.
+    const auto period = PositiveNumber(std::string(absl::StripAsciiWhitespace(parts[1])));
+    if (!quota || !period) return std::nullopt;
+    return *quota / *period;
+  }
+  if (!cfs_quota_us || !cfs_period_us) return std::nullopt;
+  const auto quota = PositiveNumber(std::string(absl::StripAsciiWhitespace(*cfs_quota_us)));
+  const auto period = PositiveNumber(std::string(absl::StripAsciiWhitespace(*cfs_period_us)));
+  if (!quota || !period) return std::nullopt;
+  return *quota / *period;
+}
+
+int UsableCores(const std::string& cgroup_root) {
+  int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  const auto quota = CgroupCpuQuota(ReadSmallFile(cgroup_root + "/cpu.max"),
+                                    ReadSmallFile(cgroup_root + "/cpu/cpu.cfs_quota_us"),
+                                    ReadSmallFile(cgroup_root + "/cpu/cpu.cfs_period_us"));
+  if (quota) cores = std::clamp(static_cast<int>(std::ceil(*quota - 1e-9)), 1, cores);
+  return cores;
 }
 
 ThreadPlan PlanThreads(const ServerConfig& config, int cores) {

@@ -6,6 +6,7 @@
 #include "absl/strings/str_format.h"
 #include "google/protobuf/any.pb.h"
 #include "google/rpc/error_details.pb.h"
+#include "lanercnn/base/text.h"
 
 namespace lanercnn::server {
 
@@ -20,33 +21,44 @@ void RpcError::AddViolation(std::string field, std::string description) {
 google::rpc::Status RpcError::ToRpcStatus() const {
   google::rpc::Status status;
   status.set_code(static_cast<int>(code));
-  status.set_message(message);
+  status.set_message(base::EchoSafe(message, kMaxErrorMessageBytes));
   if (code == grpc::StatusCode::OK) return status;
   google::rpc::ErrorInfo info;
   info.set_reason(ReasonName(reason));
   info.set_domain(kErrorDomain);
-  for (const auto& [k, v] : metadata) (*info.mutable_metadata())[k] = v;
+  for (const auto& [k, v] : metadata) {
+    (*info.mutable_metadata())[k] = base::EchoSafe(v, kMaxEchoedFieldBytes);
+  }
   if (!violations.empty()) {
+    // Violations are listed while they fit the byte budget; the rest are
+    // counted in ErrorInfo.metadata.omitted_violations.
     google::rpc::BadRequest bad;
+    int64_t omitted = omitted_violations;
     for (const FieldViolation& v : violations) {
-      auto* fv = bad.add_field_violations();
-      fv->set_field(v.field);
-      fv->set_description(v.description);
+      google::rpc::BadRequest::FieldViolation fv;
+      fv.set_field(base::EchoSafe(v.field, kMaxEchoedFieldBytes));
+      fv.set_description(base::EchoSafe(v.description, kMaxEchoedFieldBytes));
+      if (bad.ByteSizeLong() + fv.ByteSizeLong() + 4 > kMaxViolationBytes) {
+        ++omitted;
+        continue;
+      }
+      *bad.add_field_violations() = std::move(fv);
     }
+    if (omitted > 0) (*info.mutable_metadata())["omitted_violations"] = std::to_string(omitted);
     status.add_details()->PackFrom(bad);
   }
   if (!quota_subject.empty()) {
     google::rpc::QuotaFailure quota;
     auto* v = quota.add_violations();
     v->set_subject(quota_subject);
-    v->set_description(quota_description);
+    v->set_description(base::EchoSafe(quota_description, kMaxEchoedFieldBytes));
     status.add_details()->PackFrom(quota);
   }
   if (!resource_type.empty()) {
     google::rpc::ResourceInfo resource;
     resource.set_resource_type(resource_type);
-    resource.set_resource_name(resource_name);
-    resource.set_description(message);
+    resource.set_resource_name(base::EchoSafe(resource_name, kMaxEchoedFieldBytes));
+    resource.set_description(status.message());
     status.add_details()->PackFrom(resource);
   }
   if (retry_delay_seconds >= 0) {
@@ -63,7 +75,8 @@ google::rpc::Status RpcError::ToRpcStatus() const {
 
 grpc::Status RpcError::ToGrpcStatus() const {
   if (code == grpc::StatusCode::OK) return grpc::Status::OK;
-  return grpc::Status(code, message, ToRpcStatus().SerializeAsString());
+  const google::rpc::Status status = ToRpcStatus();
+  return grpc::Status(code, status.message(), status.SerializeAsString());
 }
 
 RpcError InvalidArgument(std::vector<FieldViolation> violations) {
@@ -131,11 +144,11 @@ RpcError QueueFull(int64_t queue_depth) {
   return e;
 }
 
-RpcError DeadlineExceeded(std::string stage) {
+RpcError DeadlineExceeded(std::string stage, std::string before) {
   RpcError e;
   e.code = grpc::StatusCode::DEADLINE_EXCEEDED;
   e.reason = v1::ERROR_REASON_DEADLINE;
-  e.message = absl::StrFormat("deadline passed before %s", stage);
+  e.message = absl::StrFormat("deadline passed before %s (stage %s)", before, stage);
   e.metadata["stage"] = std::move(stage);
   return e;
 }
@@ -144,6 +157,13 @@ RpcError Cancelled() {
   RpcError e;
   e.code = grpc::StatusCode::CANCELLED;
   e.message = "cancelled by the client";
+  return e;
+}
+
+RpcError CancelledByShutdown() {
+  RpcError e;
+  e.code = grpc::StatusCode::CANCELLED;
+  e.message = "cancelled by the server: its drain budget ran out during shutdown";
   return e;
 }
 

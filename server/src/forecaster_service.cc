@@ -43,35 +43,44 @@ int64_t MicrosSince(Clock::time_point t) {
 }  // namespace
 
 grpc::ServerUnaryReactor* ForecasterService::Predict(grpc::CallbackServerContext* context,
-                                                     const v1::PredictRequest* request,
-                                                     v1::PredictResponse* response) {
-  const auto received = Clock::now();
-  core_.busy_calls.fetch_add(1);
-  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+                                                     const grpc::ByteBuffer* request,
+                                                     grpc::ByteBuffer* response) {
+  return StartUnary<v1::PredictRequest, v1::PredictResponse>(
+      core_, "Predict", request, response,
+      [this, context](PredictCall* call, Clock::time_point received) {
+        ServePredict(context, call, received);
+      });
+}
+
+void ForecasterService::ServePredict(grpc::CallbackServerContext* context, PredictCall* call,
+                                     Clock::time_point received) {
+  const v1::PredictRequest* request = &call->request;
+  v1::PredictResponse* response = &call->response;
   const std::string request_id =
       request->request_id().empty() ? GenerateRequestId() : request->request_id();
   LogFields base;
   base.Add("request_id", request_id);
   if (RpcError e = core_.CheckAccepting(); !e.ok()) {
-    FinishUnary(core_, reactor, "Predict", received, e, base);
-    return reactor;
+    FinishUnary(core_, call, "Predict", received, e, base);
+    return;
   }
   RpcError invalid = core_.predictor().Validate(*request);
   const int64_t validation_us = MicrosSince(received);
   if (!invalid.ok()) {
-    FinishUnary(core_, reactor, "Predict", received, invalid,
+    FinishUnary(core_, call, "Predict", received, invalid,
                 PredictFields(request_id, *request, nullptr, PredictTrace{"validation"}));
-    return reactor;
+    return;
   }
   PredictContext ctx;
   ctx.received = received;
   ctx.enqueued = Clock::now();
   ctx.deadline = Predictor::Deadline(*request, received, SteadyDeadline(context->deadline()));
   ctx.cancelled = [context] { return context->IsCancelled(); };
+  ctx.cancelled_error = [this] { return core_.CancelledError(); };
   ctx.validation_us = validation_us;
   ctx.request_id = request_id;
   core_.in_flight.fetch_add(1);
-  const bool queued = core_.predict_pool().TrySubmit([this, reactor, request, response, ctx] {
+  const bool queued = core_.predict_pool().TrySubmit([this, call, request, response, ctx] {
     PredictTrace trace;
     RpcError e = core_.predictor().Run(*request, ctx, *response, trace);
     if (e.ok()) {
@@ -80,23 +89,21 @@ grpc::ServerUnaryReactor* ForecasterService::Predict(grpc::CallbackServerContext
                                  t.network_us(), t.decode_us());
     }
     core_.in_flight.fetch_sub(1);
-    FinishUnary(core_, reactor, "Predict", ctx.received, e,
+    FinishUnary(core_, call, "Predict", ctx.received, e,
                 PredictFields(ctx.request_id, *request, e.ok() ? response : nullptr, trace));
   }, ctx.deadline);
   if (!queued) {
     core_.in_flight.fetch_sub(1);
-    FinishUnary(core_, reactor, "Predict", received, QueueFull(core_.predict_pool().queued()),
+    FinishUnary(core_, call, "Predict", received, QueueFull(core_.predict_pool().queued()),
                 base);
   }
-  return reactor;
 }
 
 // One PredictStream call: reads ahead at most max_pending_stream_ticks
 // unanswered requests, runs each on the predict pool, and writes the answers
 // strictly in request order. The reactor deletes itself once gRPC is done
 // with it and no worker job still refers to it.
-class PredictStreamReactor final
-    : public grpc::ServerBidiReactor<v1::PredictRequest, v1::PredictStreamResponse> {
+class PredictStreamReactor final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer> {
  public:
   PredictStreamReactor(ServerCore& core, ForecasterService& service,
                        grpc::CallbackServerContext* context)
@@ -135,11 +142,17 @@ class PredictStreamReactor final
     auto tick = std::make_unique<Tick>();
     tick->seq = next_seq_++;
     tick->received = Clock::now();
-    tick->request = std::move(read_);
+    // A tick that does not parse is answered with its error, and the stream
+    // goes on: the next tick may be fine.
+    const RpcError malformed = ParseMessage(read_, tick->request, tick->seq);
     read_.Clear();
     Tick* t = tick.get();
     pending_.push_back(std::move(tick));
-    StartTickLocked(*t);
+    if (malformed.ok()) {
+      StartTickLocked(*t);
+    } else {
+      RefuseTickLocked(*t, malformed);
+    }
     MaybeWriteLocked();
     StartReadLocked();
   }
@@ -188,6 +201,7 @@ class PredictStreamReactor final
     Clock::time_point received;
     v1::PredictRequest request;
     v1::PredictStreamResponse response;
+    grpc::ByteBuffer wire_response;  // What is written; alive until OnWriteDone.
     bool done = false;
   };
 
@@ -228,12 +242,7 @@ class PredictStreamReactor final
     RpcError invalid = core_.predictor().Validate(t.request);
     if (!invalid.ok()) {
       CompleteTickLocked(t, invalid);
-      LogEvent(LogLevel::kWarn, "stream_tick",
-               LogFields()
-                   .Add("request_id", request_id)
-                   .Add("sequence", static_cast<int64_t>(t.seq))
-                   .Add("code", StatusCodeName(static_cast<int>(invalid.code)))
-                   .Add("error", invalid.message));
+      LogRefusedTick(t, invalid);
       return;
     }
     PredictContext ctx;
@@ -242,6 +251,7 @@ class PredictStreamReactor final
     ctx.deadline = Predictor::Deadline(t.request, t.received, SteadyDeadline(context_->deadline()));
     grpc::CallbackServerContext* context = context_;
     ctx.cancelled = [context] { return context->IsCancelled(); };
+    ctx.cancelled_error = [this] { return core_.CancelledError(); };
     ctx.validation_us = MicrosSince(t.received);
     ctx.request_id = request_id;
     ++jobs_;
@@ -275,10 +285,33 @@ class PredictStreamReactor final
     }
   }
 
+  // A tick refused before it reached the predictor (it did not parse).
+  void RefuseTickLocked(Tick& t, const RpcError& e) {
+    t.response.set_sequence(t.seq);
+    t.response.set_request_id(GenerateRequestId());
+    CompleteTickLocked(t, e);
+    LogRefusedTick(t, e);
+  }
+
+  void LogRefusedTick(const Tick& t, const RpcError& e) {
+    LogEvent(LogLevel::kWarn, "stream_tick",
+             LogFields()
+                 .Add("request_id", t.response.request_id())
+                 .Add("sequence", static_cast<int64_t>(t.seq))
+                 .Add("code", StatusCodeName(static_cast<int>(e.code)))
+                 .Add("error", e.message));
+  }
+
   void MaybeWriteLocked() {
     if (writing_ || finished_ || broken_ || pending_.empty() || !pending_.front()->done) return;
+    Tick& t = *pending_.front();
+    if (!SerializeMessage(t.response, t.wire_response)) {
+      t.response.clear_response();
+      *t.response.mutable_status() = Internal("the tick's answer could not be serialised").ToRpcStatus();
+      SerializeMessage(t.response, t.wire_response);
+    }
     writing_ = true;
-    StartWrite(&pending_.front()->response);
+    StartWrite(&t.wire_response);
   }
 
   void MaybeFinishLocked() {
@@ -299,7 +332,7 @@ class PredictStreamReactor final
         const bool expired = std::chrono::system_clock::now() >= context_->deadline();
         final_code_ = expired ? grpc::StatusCode::DEADLINE_EXCEEDED : grpc::StatusCode::CANCELLED;
         Finish(grpc::Status(final_code_, expired ? "the deadline passed during the stream"
-                                                 : "cancelled by the client"));
+                                                 : core_.CancelledError().message));
       } else {
         final_code_ = grpc::StatusCode::OK;
         Finish(grpc::Status::OK);
@@ -323,7 +356,7 @@ class PredictStreamReactor final
   bool registered_ = false;
 
   std::mutex mu_;
-  v1::PredictRequest read_;
+  grpc::ByteBuffer read_;
   std::deque<std::unique_ptr<Tick>> pending_;
   int64_t next_seq_ = 0;
   int jobs_ = 0;
@@ -337,8 +370,7 @@ class PredictStreamReactor final
   grpc::StatusCode final_code_ = grpc::StatusCode::OK;
 };
 
-grpc::ServerBidiReactor<v1::PredictRequest, v1::PredictStreamResponse>*
-ForecasterService::PredictStream(grpc::CallbackServerContext* context) {
+grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>* ForecasterService::PredictStream(grpc::CallbackServerContext* context) {
   return new PredictStreamReactor(core_, *this, context);
 }
 

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_format.h"
+#include "lanercnn/base/text.h"
 
 namespace lanercnn::server {
 namespace {
@@ -27,7 +28,9 @@ std::string Quote(const std::string& s) {
 }  // namespace
 
 LogFields& LogFields::Add(std::string key, std::string value) {
-  fields_.emplace_back(std::move(key), std::move(value));
+  // Values often echo requests or files: a refused 1 MiB id costs a bounded
+  // line, and control bytes cannot reach a terminal that tails the log.
+  fields_.emplace_back(std::move(key), base::EchoSafe(value, kMaxLoggedValueBytes));
   return *this;
 }
 LogFields& LogFields::Add(std::string key, int64_t value) {

@@ -1,6 +1,5 @@
 #include "lanercnn/server/map_ops.h"
 
-#include <zlib.h>
 
 #include <algorithm>
 #include <cmath>
@@ -81,40 +80,27 @@ bool IsLowerHex64(const std::string& s) {
   return true;
 }
 
+// Keeps every k-th point of `points` (the first and the last always).
+void KeepEvery(google::protobuf::RepeatedPtrField<v1::Point2>& points, int k) {
+  const int n = points.size();
+  if (n <= 2 || k <= 1) return;
+  google::protobuf::RepeatedPtrField<v1::Point2> kept;
+  for (int i = 0; i < n - 1; i += k) *kept.Add() = points.Get(i);
+  *kept.Add() = points.Get(n - 1);
+  points.Swap(&kept);
+}
+
 }  // namespace
 
-RpcError BoundedGunzip(const std::string& bytes, int64_t max_bytes, const std::string& name,
-                       std::string& out) {
-  out.clear();
-  z_stream zs{};
-  if (inflateInit2(&zs, 16 + MAX_WBITS) != Z_OK) return Internal("zlib init failed");
-  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(bytes.data()));
-  zs.avail_in = static_cast<uInt>(bytes.size());
-  char buffer[1 << 16];
-  int rc = Z_OK;
-  while (rc != Z_STREAM_END) {
-    zs.next_out = reinterpret_cast<Bytef*>(buffer);
-    zs.avail_out = sizeof(buffer);
-    rc = inflate(&zs, Z_NO_FLUSH);
-    if (rc != Z_OK && rc != Z_STREAM_END) {
-      inflateEnd(&zs);
-      return InvalidField("chunk", absl::StrFormat("%s: not valid gzip data (%s)", name,
-                                                   zs.msg != nullptr ? zs.msg : "corrupt"));
-    }
-    out.append(buffer, sizeof(buffer) - zs.avail_out);
-    if (static_cast<int64_t>(out.size()) > max_bytes) {
-      inflateEnd(&zs);
-      out.clear();
-      return LimitExceeded("max_map_bytes", max_bytes, max_bytes + 1, "chunk",
-                           absl::StrFormat("%s inflates to more than %d bytes", name, max_bytes));
-    }
-    if (rc != Z_STREAM_END && zs.avail_in == 0 && zs.avail_out != 0) {
-      inflateEnd(&zs);
-      return InvalidField("chunk", absl::StrFormat("%s: truncated gzip data", name));
-    }
+void ThinToFit(v1::Lane& lane, size_t max_bytes) {
+  const v1::Lane whole = lane;
+  for (int k = 2; lane.ByteSizeLong() > max_bytes && k < (1 << 30); k *= 2) {
+    lane = whole;
+    KeepEvery(*lane.mutable_centerline(), k);
+    KeepEvery(*lane.mutable_left_boundary(), k);
+    KeepEvery(*lane.mutable_right_boundary(), k);
+    lane.set_simplified(true);
   }
-  inflateEnd(&zs);
-  return RpcError{};
 }
 
 MapOps::MapOps(mapdb::MapStore& store, MapCatalog& catalog, RegionCache& regions,
@@ -248,7 +234,7 @@ RpcError MapOps::Query(const v1::QueryLanesRequest& r, v1::QueryLanesResponse& o
   if (r.has_circle() && radius > limits_.max_query_radius) {
     return LimitExceeded("max_query_radius", std::llround(limits_.max_query_radius),
                          std::llround(std::ceil(radius)), "circle.radius",
-                         absl::StrFormat("radius %.1f m is over the limit of %.1f m", radius,
+                         absl::StrFormat("radius %.6g m is over the limit of %.6g m", radius,
                                          limits_.max_query_radius));
   }
   const int page =
@@ -295,26 +281,27 @@ RpcError MapOps::Query(const v1::QueryLanesRequest& r, v1::QueryLanesResponse& o
 
   out.set_map_id(r.map_id());
   out.set_map_version(lanes.version());
+  std::vector<std::pair<int32_t, double>> hits;
   if (r.has_bbox()) {
-    const std::vector<int32_t> hits = lanes.InBox(box);
-    for (size_t i = offset; i < hits.size() && out.lanes_size() < page; ++i) {
-      *out.add_lanes() = lanes.ToProto(hits[i], r.include_boundaries());
-    }
-    if (offset + out.lanes_size() < static_cast<int64_t>(hits.size())) {
-      out.set_next_page_token(
-          absl::StrFormat("ql1:%d:%d:%s", lanes.version(), offset + out.lanes_size(), fingerprint));
-    }
+    for (int32_t lane : lanes.InBox(box)) hits.emplace_back(lane, -1.0);
   } else {
-    const auto hits = lanes.InCircle(center, radius);
-    for (size_t i = offset; i < hits.size() && out.lanes_size() < page; ++i) {
-      v1::Lane* lane = out.add_lanes();
-      *lane = lanes.ToProto(hits[i].first, r.include_boundaries());
-      lane->set_distance(hits[i].second);
-    }
-    if (offset + out.lanes_size() < static_cast<int64_t>(hits.size())) {
-      out.set_next_page_token(
-          absl::StrFormat("ql1:%d:%d:%s", lanes.version(), offset + out.lanes_size(), fingerprint));
-    }
+    hits = lanes.InCircle(center, radius);
+  }
+  // A page ends at `page` lanes or at kMaxQueryPageBytes; it always holds at
+  // least one lane, thinned when that lane alone is over the bound.
+  size_t bytes = 0;
+  for (size_t i = offset; i < hits.size() && out.lanes_size() < page; ++i) {
+    v1::Lane lane = lanes.ToProto(hits[i].first, r.include_boundaries());
+    if (r.has_circle()) lane.set_distance(hits[i].second);
+    ThinToFit(lane, kMaxQueryPageBytes);
+    const size_t lane_bytes = lane.ByteSizeLong() + 8;  // The field's tag and length.
+    if (out.lanes_size() > 0 && bytes + lane_bytes > kMaxQueryPageBytes) break;
+    bytes += lane_bytes;
+    *out.add_lanes() = std::move(lane);
+  }
+  if (offset + out.lanes_size() < static_cast<int64_t>(hits.size())) {
+    out.set_next_page_token(
+        absl::StrFormat("ql1:%d:%d:%s", lanes.version(), offset + out.lanes_size(), fingerprint));
   }
   return RpcError{};
 }
@@ -396,7 +383,32 @@ RpcError MapOps::Upload::Add(const v1::IngestMapRequest& m) {
                          absl::StrFormat("upload is over %d bytes", ops_.limits_.max_map_bytes));
   }
   bytes_ += m.chunk();
-  return RpcError{};
+  return InflateArrived(/*at_end=*/false);
+}
+
+RpcError MapOps::Upload::InflateArrived(bool at_end) {
+  // Whether the upload is gzip is known once two bytes have arrived.
+  if (!inflater_ && !plain_) {
+    if (header_.options().gzip() || base::HasGzipMagic(bytes_)) {
+      base::InflateLimits limits;
+      limits.max_output_bytes = ops_.limits_.max_map_bytes;
+      inflater_ = std::make_unique<base::GzipInflater>(header_.file_name(), limits);
+    } else if (bytes_.size() >= 2 || at_end) {
+      plain_ = true;
+    }
+  }
+  if (!inflater_) return RpcError{};
+  const std::string_view arrived = std::string_view(bytes_).substr(inflated_upto_);
+  inflated_upto_ = bytes_.size();
+  absl::Status s = inflater_->Feed(arrived, inflated_);
+  if (s.ok() && at_end) s = inflater_->Finish();
+  if (s.ok()) return RpcError{};
+  std::string().swap(inflated_);
+  if (absl::IsResourceExhausted(s)) {
+    return LimitExceeded("max_map_bytes", ops_.limits_.max_map_bytes, ops_.limits_.max_map_bytes + 1,
+                         "chunk", std::string(s.message()));
+  }
+  return InvalidField("chunk", std::string(s.message()));
 }
 
 RpcError MapOps::Upload::Commit(const std::function<RpcError()>& abandoned,
@@ -423,14 +435,10 @@ RpcError MapOps::Upload::Commit(const std::function<RpcError()>& abandoned,
     return e;
   }
   const int64_t uploaded = static_cast<int64_t>(bytes_.size());
+  if (RpcError e = InflateArrived(/*at_end=*/true); !e.ok()) return e;
   std::string inflated;
-  const bool gzip_magic = bytes_.size() >= 2 && static_cast<unsigned char>(bytes_[0]) == 0x1f &&
-                          static_cast<unsigned char>(bytes_[1]) == 0x8b;
-  if (h.options().gzip() || gzip_magic) {
-    if (RpcError e = BoundedGunzip(bytes_, ops_.limits_.max_map_bytes, h.file_name(), inflated);
-        !e.ok()) {
-      return e;
-    }
+  if (inflater_) {
+    inflated.swap(inflated_);
     std::string().swap(bytes_);
   } else {
     inflated.swap(bytes_);

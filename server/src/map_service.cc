@@ -7,50 +7,57 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 // Runs `work` on the map pool and finishes the unary call with its result.
+// Whether a call changes the store: writes need the auth token, and run on
+// the write pool.
+enum class Access { kRead, kWrite };
+
 template <typename Work>
-void RunMapCall(ServerCore& core, grpc::ServerUnaryReactor* reactor, const char* method,
-                Clock::time_point received, LogFields fields, Work work) {
-  const bool queued = core.map_pool().TrySubmit([&core, reactor, method, received, fields, work] {
+void RunMapCall(ServerCore& core, UnaryCall* call, const char* method, Clock::time_point received,
+                Access access, LogFields fields, Work work) {
+  WorkerPool& pool = access == Access::kWrite ? core.map_pool() : core.map_read_pool();
+  const bool queued = pool.TrySubmit([&core, call, method, received, fields, work] {
     RpcError e = work();
-    FinishUnary(core, reactor, method, received, e, fields);
+    FinishUnary(core, call, method, received, e, fields);
   });
   if (!queued) {
-    FinishUnary(core, reactor, method, received,
+    FinishUnary(core, call, method, received,
                 Unavailable(v1::ERROR_REASON_DRAINING, "the server is shutting down", 0.1), fields);
   }
 }
 
-// Whether a call changes the store: writes need the auth token.
-enum class Access { kRead, kWrite };
-
-// The shared shape of the unary map calls: admission, authorisation for
-// writes, then `work` on the map pool. `map_id` is logged when non-empty.
-template <typename Work>
+// The shared shape of the unary map calls: parsing, admission, authorisation
+// for writes, then `work(request, response)` on the map pool. The request's
+// `map_id` is logged when it has one.
+template <typename Request, typename Response, typename Work>
 grpc::ServerUnaryReactor* StartMapCall(ServerCore& core, grpc::CallbackServerContext* context,
-                                       const char* method, const std::string& map_id, Access access,
-                                       Work work) {
-  const auto received = Clock::now();
-  core.busy_calls.fetch_add(1);
-  auto* reactor = context->DefaultReactor();
-  LogFields f;
-  if (!map_id.empty()) f.Add("map_id", map_id);
-  RpcError e = core.CheckAccepting();
-  if (e.ok() && access == Access::kWrite) e = core.auth().Check(context->client_metadata());
-  if (!e.ok()) {
-    FinishUnary(core, reactor, method, received, e, f);
-    return reactor;
-  }
-  RunMapCall(core, reactor, method, received, f, std::move(work));
-  return reactor;
+                                       const char* method, const grpc::ByteBuffer* wire_request,
+                                       grpc::ByteBuffer* wire_response, Access access, Work work) {
+  return StartUnary<Request, Response>(
+      core, method, wire_request, wire_response,
+      [&core, context, method, access, work](TypedUnaryCall<Request, Response>* call,
+                                             Clock::time_point received) {
+        LogFields f;
+        if constexpr (requires { call->request.map_id(); }) {
+          if (!call->request.map_id().empty()) f.Add("map_id", call->request.map_id());
+        }
+        RpcError e = core.CheckAccepting();
+        if (e.ok() && access == Access::kWrite) e = core.auth().Check(context->client_metadata());
+        if (!e.ok()) {
+          FinishUnary(core, call, method, received, e, f);
+          return;
+        }
+        RunMapCall(core, call, method, received, access, f,
+                   [work, call] { return work(call->request, call->response); });
+      });
 }
 
 // One IngestMap call: the upload is checked message by message; after the
 // half-close the import and the commit run on the map pool.
-class IngestReactor final : public grpc::ServerReadReactor<v1::IngestMapRequest> {
+class IngestReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
  public:
   IngestReactor(ServerCore& core, grpc::CallbackServerContext* context,
-                v1::IngestMapResponse* response)
-      : core_(core), context_(context), response_(response), received_(Clock::now()) {
+                grpc::ByteBuffer* wire_response)
+      : core_(core), context_(context), wire_response_(wire_response), received_(Clock::now()) {
     core_.busy_calls.fetch_add(1);
     if (RpcError e = core_.CheckAccepting(); !e.ok()) {
       Done(e);
@@ -62,21 +69,31 @@ class IngestReactor final : public grpc::ServerReadReactor<v1::IngestMapRequest>
       return;
     }
     upload_ = std::make_unique<MapOps::Upload>(core_.maps());
-    StartRead(&message_);
+    StartRead(&read_);
   }
 
+  // With raw messages a failed read is only ever the end of the stream (the
+  // client's half-close, a cancellation or a broken connection): a message
+  // that does not parse is seen here and abandons the upload.
   void OnReadDone(bool ok) override {
     if (ok) {
+      if (RpcError e = ParseMessage(read_, message_, messages_read_); !e.ok()) {
+        e.message += "; the upload is abandoned and the store is unchanged";
+        Done(e);
+        return;
+      }
+      ++messages_read_;
+      read_.Clear();
       if (RpcError e = upload_->Add(message_); !e.ok()) {
         Done(e);
         return;
       }
       message_.Clear();
-      StartRead(&message_);
+      StartRead(&read_);
       return;
     }
     if (context_->IsCancelled()) {
-      Done(Cancelled());
+      Done(core_.CancelledError());
       return;
     }
     grpc::CallbackServerContext* context = context_;
@@ -84,13 +101,13 @@ class IngestReactor final : public grpc::ServerReadReactor<v1::IngestMapRequest>
     const bool queued = core_.map_pool().TrySubmit([this, context, deadline] {
       v1::IngestMapResponse response;
       RpcError e = upload_->Commit(
-          [context, deadline]() -> RpcError {
-            if (Clock::now() >= deadline) return DeadlineExceeded("the commit");
-            if (context->IsCancelled()) return Cancelled();
+          [this, context, deadline]() -> RpcError {
+            if (Clock::now() >= deadline) return DeadlineExceeded("commit", "the commit");
+            if (context->IsCancelled()) return core_.CancelledError();
             return RpcError{};
           },
           response);
-      if (e.ok()) *response_ = std::move(response);
+      if (e.ok()) response_ = std::move(response);
       Done(e);
     });
     if (!queued) Done(Unavailable(v1::ERROR_REASON_DRAINING, "the server is shutting down", 0.1));
@@ -102,7 +119,11 @@ class IngestReactor final : public grpc::ServerReadReactor<v1::IngestMapRequest>
   }
 
  private:
-  void Done(const RpcError& e) {
+  void Done(const RpcError& result) {
+    RpcError e = result;
+    if (e.ok() && !SerializeMessage(response_, *wire_response_)) {
+      e = Internal("the response could not be serialised");
+    }
     const double seconds = std::chrono::duration<double>(Clock::now() - received_).count();
     core_.stats().Method("IngestMap").Record(static_cast<int>(e.code), seconds);
     LogFields f;
@@ -110,10 +131,10 @@ class IngestReactor final : public grpc::ServerReadReactor<v1::IngestMapRequest>
         .Add("code", StatusCodeName(static_cast<int>(e.code)))
         .Add("total_us", static_cast<int64_t>(seconds * 1e6));
     if (e.ok()) {
-      f.Add("map_id", response_->map_id())
-          .Add("version", static_cast<int64_t>(response_->version()))
-          .Add("lanes", static_cast<int64_t>(response_->lane_count()))
-          .Add("bytes", static_cast<int64_t>(response_->uploaded_bytes()));
+      f.Add("map_id", response_.map_id())
+          .Add("version", static_cast<int64_t>(response_.version()))
+          .Add("lanes", static_cast<int64_t>(response_.lane_count()))
+          .Add("bytes", static_cast<int64_t>(response_.uploaded_bytes()));
     } else {
       f.Add("error", e.message);
     }
@@ -123,47 +144,52 @@ class IngestReactor final : public grpc::ServerReadReactor<v1::IngestMapRequest>
 
   ServerCore& core_;
   grpc::CallbackServerContext* context_;
-  v1::IngestMapResponse* response_;
+  grpc::ByteBuffer* wire_response_;
   Clock::time_point received_;
   std::unique_ptr<MapOps::Upload> upload_;
+  grpc::ByteBuffer read_;
   v1::IngestMapRequest message_;
+  int64_t messages_read_ = 0;
+  v1::IngestMapResponse response_;
 };
 
 }  // namespace
 
-grpc::ServerReadReactor<v1::IngestMapRequest>* MapServiceImpl::IngestMap(
-    grpc::CallbackServerContext* context, v1::IngestMapResponse* response) {
+grpc::ServerReadReactor<grpc::ByteBuffer>* MapServiceImpl::IngestMap(
+    grpc::CallbackServerContext* context, grpc::ByteBuffer* response) {
   return new IngestReactor(core_, context, response);
 }
 
 grpc::ServerUnaryReactor* MapServiceImpl::ListMaps(grpc::CallbackServerContext* context,
-                                                   const v1::ListMapsRequest* request,
-                                                   v1::ListMapsResponse* response) {
-  return StartMapCall(core_, context, "ListMaps", "", Access::kRead,
-                      [this, request, response] { return core_.maps().List(*request, *response); });
+                                                   const grpc::ByteBuffer* request,
+                                                   grpc::ByteBuffer* response) {
+  return StartMapCall<v1::ListMapsRequest, v1::ListMapsResponse>(
+      core_, context, "ListMaps", request, response, Access::kRead,
+      [this](const auto& in, auto& out) { return core_.maps().List(in, out); });
 }
 
 grpc::ServerUnaryReactor* MapServiceImpl::GetMap(grpc::CallbackServerContext* context,
-                                                 const v1::GetMapRequest* request,
-                                                 v1::MapInfo* response) {
-  return StartMapCall(core_, context, "GetMap", request->map_id(), Access::kRead,
-                      [this, request, response] { return core_.maps().Get(*request, *response); });
+                                                 const grpc::ByteBuffer* request,
+                                                 grpc::ByteBuffer* response) {
+  return StartMapCall<v1::GetMapRequest, v1::MapInfo>(
+      core_, context, "GetMap", request, response, Access::kRead,
+      [this](const auto& in, auto& out) { return core_.maps().Get(in, out); });
 }
 
 grpc::ServerUnaryReactor* MapServiceImpl::DeleteMap(grpc::CallbackServerContext* context,
-                                                    const v1::DeleteMapRequest* request,
-                                                    v1::DeleteMapResponse* response) {
-  return StartMapCall(
-      core_, context, "DeleteMap", request->map_id(), Access::kWrite,
-      [this, request, response] { return core_.maps().Delete(*request, *response); });
+                                                    const grpc::ByteBuffer* request,
+                                                    grpc::ByteBuffer* response) {
+  return StartMapCall<v1::DeleteMapRequest, v1::DeleteMapResponse>(
+      core_, context, "DeleteMap", request, response, Access::kWrite,
+      [this](const auto& in, auto& out) { return core_.maps().Delete(in, out); });
 }
 
 grpc::ServerUnaryReactor* MapServiceImpl::QueryLanes(grpc::CallbackServerContext* context,
-                                                     const v1::QueryLanesRequest* request,
-                                                     v1::QueryLanesResponse* response) {
-  return StartMapCall(
-      core_, context, "QueryLanes", request->map_id(), Access::kRead,
-      [this, request, response] { return core_.maps().Query(*request, *response); });
+                                                     const grpc::ByteBuffer* request,
+                                                     grpc::ByteBuffer* response) {
+  return StartMapCall<v1::QueryLanesRequest, v1::QueryLanesResponse>(
+      core_, context, "QueryLanes", request, response, Access::kRead,
+      [this](const auto& in, auto& out) { return core_.maps().Query(in, out); });
 }
 
 }  // namespace lanercnn::server

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numbers>
 #include <random>
+#include <span>
 
 #include "absl/strings/str_format.h"
 #include "lanercnn/model/scene_input.h"
@@ -42,9 +43,11 @@ RpcError VersionUnavailable(const std::string& map_id, int64_t requested, int64_
 // Checks the deadline and cancellation before `stage`. The deadline comes
 // first: gRPC also marks a call cancelled when its deadline passes, and the
 // caller should hear DEADLINE_EXCEEDED then, not CANCELLED.
-RpcError Check(const PredictContext& ctx, const char* stage) {
-  if (Clock::now() >= ctx.deadline) return DeadlineExceeded(stage);
-  if (ctx.cancelled && ctx.cancelled()) return Cancelled();
+RpcError Check(const PredictContext& ctx, const char* stage, const char* before) {
+  if (Clock::now() >= ctx.deadline) return DeadlineExceeded(stage, before);
+  if (ctx.cancelled && ctx.cancelled()) {
+    return ctx.cancelled_error ? ctx.cancelled_error() : Cancelled();
+  }
   return RpcError{};
 }
 
@@ -78,6 +81,31 @@ SteadyTime Predictor::Deadline(const v1::PredictRequest& request, SteadyTime rec
   return d;
 }
 
+namespace {
+
+// Each actor's own region (its positions, and its speed over the horizon)
+// must be one a road user can need; the first that is not is named.
+RpcError CheckActorRegions(const v1::PredictRequest& request, const SceneRequest& scene,
+                           const model::ModelConfig& mc) {
+  for (size_t t = 0; t < scene.window.tracks.size(); ++t) {
+    const int32_t track = static_cast<int32_t>(t);
+    const mapdb::Box2 b = model::SceneRegion(scene.window, std::span<const int32_t>(&track, 1), mc);
+    const double width = b.max_x - b.min_x, height = b.max_y - b.min_y;
+    if (width <= kMaxActorRegionSideM && height <= kMaxActorRegionSideM) continue;
+    const int actor = scene.actor_of_track[t];
+    return InvalidField(
+        absl::StrFormat("actors[%d].states", actor),
+        absl::StrFormat("%s: its states imply a map region of %.6g x %.6g m, more than the "
+                        "%g m any road user covers in the history and forecast horizon (positions "
+                        "far apart within a short time, or wrong units?)",
+                        ActorLabel(request.actors(actor), actor), width, height,
+                        kMaxActorRegionSideM));
+  }
+  return RpcError{};
+}
+
+}  // namespace
+
 RpcError Predictor::Validate(const v1::PredictRequest& request) const {
   const ModelPtr model = models_.Current();
   const int max_modes = model ? model->engine.config().num_modes : 6;
@@ -93,7 +121,7 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
   response.set_request_id(ctx.request_id);
 
   trace.stage = "queue";
-  if (RpcError e = Check(ctx, "the request left the queue"); !e.ok()) return e;
+  if (RpcError e = Check(ctx, "queue", "the request left the queue"); !e.ok()) return e;
   const ModelPtr model = models_.Current();
   if (!model) return Unavailable(v1::ERROR_REASON_WARMING_UP, "no model loaded yet", 1.0);
   const model::ModelConfig& mc = model->engine.config();
@@ -137,9 +165,10 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
   model::ScenePrediction prediction;
   if (!scene.targets.empty()) {
     trace.stage = "region_load";
-    if (RpcError e = Check(ctx, "loading the map region"); !e.ok()) return e;
+    if (RpcError e = Check(ctx, "region_load", "loading the map region"); !e.ok()) return e;
     std::vector<int32_t> all(scene.window.tracks.size());
     for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int32_t>(i);
+    if (RpcError e = CheckActorRegions(request, scene, mc); !e.ok()) return e;
     const mapdb::Box2 box = model::SceneRegion(scene.window, all, mc);
     const SteadyTime t0 = Clock::now();
     auto region = regions_.Get(request.map_id(), meta->version, box);
@@ -167,9 +196,9 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
       if (d > config_.forecast_policy.max_lane_distance) {
         late_skips.push_back({scene.actor_of_track[track], v1::FORECAST_SKIP_REASON_OFF_MAP,
                               near.empty()
-                                  ? absl::StrFormat("no lane within %.0f m",
+                                  ? absl::StrFormat("no lane within %.6g m",
                                                     config_.forecast_policy.max_lane_distance)
-                                  : absl::StrFormat("nearest lane is %.1f m away, more than %.1f m",
+                                  : absl::StrFormat("nearest lane is %.6g m away, more than %.6g m",
                                                     d, config_.forecast_policy.max_lane_distance)});
       } else {
         targets.push_back(track);
@@ -178,7 +207,7 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
 
     if (!targets.empty()) {
       trace.stage = "network";
-      if (RpcError e = Check(ctx, "running the model"); !e.ok()) return e;
+      if (RpcError e = Check(ctx, "network", "running the model"); !e.ok()) return e;
       model::PredictOptions options;
       options.num_modes = num_modes;
       auto out = model->engine.Predict(scene.window, graph, targets, options);
@@ -220,7 +249,7 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
       }
     }
     trace.stage = "response";
-    if (RpcError e = Check(ctx, "the response was ready"); !e.ok()) return e;
+    if (RpcError e = Check(ctx, "response", "the response was ready"); !e.ok()) return e;
   }
   for (const SkipDecision& s : late_skips) skip_of[s.actor] = &s;
 

@@ -1,5 +1,6 @@
 #include "lanercnn/server/region_cache.h"
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 
@@ -45,12 +46,14 @@ mapdb::Box2 RegionCache::Snap(const mapdb::Box2& b) const {
 
 RegionCache::Key RegionCache::MakeKey(const std::string& map_id, int64_t version,
                                       const mapdb::Box2& b) const {
-  return {map_id,
-          version,
-          static_cast<int64_t>(std::floor(b.min_x / tile_m_)),
-          static_cast<int64_t>(std::floor(b.min_y / tile_m_)),
-          static_cast<int64_t>(std::floor(b.max_x / tile_m_)),
-          static_cast<int64_t>(std::floor(b.max_y / tile_m_))};
+  // Clamped before the cast: converting a double outside int64's range is
+  // undefined behaviour. Boxes that far out hold no lanes anyway.
+  auto tile = [this](double v) {
+    constexpr double kLimit = 4.0e18;
+    const double t = std::floor(v / tile_m_);
+    return static_cast<int64_t>(std::isnan(t) ? 0.0 : std::clamp(t, -kLimit, kLimit));
+  };
+  return {map_id, version, tile(b.min_x), tile(b.min_y), tile(b.max_x), tile(b.max_y)};
 }
 
 void RegionCache::Insert(Shard& shard, const Key& key, const RegionPtr& region) {

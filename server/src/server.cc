@@ -86,6 +86,11 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerConfig config, Start
   builder.SetMaxReceiveMessageSize(static_cast<int>(c.limits.max_receive_message_bytes));
   builder.SetMaxSendMessageSize(-1);
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+  if (c.max_connection_age_seconds > 0) {
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_MS,
+                               static_cast<int>(c.max_connection_age_seconds * 1000));
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_GRACE_MS, 30000);
+  }
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10000);
   builder.RegisterService(server->forecaster_.get());
   builder.RegisterService(server->maps_.get());
@@ -95,6 +100,9 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerConfig config, Start
     return absl::UnavailableError(absl::StrFormat("cannot listen on %s", c.listen));
   }
   server->SetHealth(false);
+  if (const std::string weak = WeakTokenWarning(c.auth_token); !weak.empty()) {
+    LogEvent(LogLevel::kWarn, "weak_auth_token", LogFields().Add("warning", weak));
+  }
   LogEvent(LogLevel::kInfo, "listening",
            LogFields()
                .Add("address", absl::StrFormat("%s:%d", server->host_, server->port_))
@@ -190,8 +198,10 @@ void Server::Drain() {
   const auto timeout =
       std::chrono::milliseconds(static_cast<int64_t>(core_->config().drain_timeout_seconds * 1000));
   const bool idle = core_->WaitIdle(timeout);
-  // Whatever still runs is cancelled by the listener's shutdown deadline.
-  grpc_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(1));
+  // Whatever still runs when the budget is spent is cancelled now, by the
+  // server (and logged so), not after a grace period the budget did not give.
+  if (!idle) core_->BeginForcedShutdown();
+  grpc_->Shutdown(std::chrono::system_clock::now());
   core_->StopPools();
   if (metrics_) metrics_->Stop();
   LogEvent(LogLevel::kInfo, "stopped",

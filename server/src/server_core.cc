@@ -21,7 +21,7 @@ std::string ServerVersion() {
 
 ServerCore::ServerCore(ServerConfig config)
     : config_(std::move(config)),
-      plan_(PlanThreads(config_, static_cast<int>(std::thread::hardware_concurrency()))),
+      plan_(PlanThreads(config_, UsableCores())),
       models_(ModelRegistry::Options{config_.weights, config_.model_repository}),
       auth_(config_.auth_token, config_.read_only),
       start_time_(google::protobuf::util::TimeUtil::GetCurrentTime()),
@@ -63,7 +63,7 @@ absl::Status ServerCore::Load() {
   mapdb::MapStore::Options options;
   options.read_only = config_.read_only;
   options.create_if_missing = !config_.read_only;
-  options.max_connections = std::max(8, plan_.workers + config_.map_workers + 2);
+  options.max_connections = std::max(8, plan_.workers + 2 * config_.map_workers + 2);
   auto store = mapdb::MapStore::Open(config_.store, options);
   if (!store.ok()) {
     return absl::Status(
@@ -83,6 +83,7 @@ absl::Status ServerCore::Load() {
       std::make_unique<WorkerPool>("predict", plan_.workers, config_.limits.max_queue_depth,
                                    [engine_threads] { omp_set_num_threads(engine_threads); });
   map_pool_ = std::make_unique<WorkerPool>("map", config_.map_workers, -1);
+  map_read_pool_ = std::make_unique<WorkerPool>("map-read", config_.map_workers, -1);
 
   if (absl::Status s = models_.LoadInitial(); !s.ok()) return s;
   loaded_.store(true);
@@ -125,6 +126,7 @@ bool ServerCore::WaitIdle(std::chrono::milliseconds timeout) const {
 void ServerCore::StopPools() {
   if (predict_pool_) predict_pool_->Shutdown();
   if (map_pool_) map_pool_->Shutdown();
+  if (map_read_pool_) map_read_pool_->Shutdown();
 }
 
 }  // namespace lanercnn::server

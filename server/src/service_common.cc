@@ -1,3 +1,6 @@
+#include <vector>
+
+#include "absl/strings/str_format.h"
 #include "lanercnn/server/services.h"
 
 namespace lanercnn::server {
@@ -13,9 +16,44 @@ std::chrono::steady_clock::time_point SteadyDeadline(
   return now + std::chrono::duration_cast<std::chrono::steady_clock::duration>(deadline - now_sys);
 }
 
-void FinishUnary(ServerCore& core, grpc::ServerUnaryReactor* reactor, const char* method,
-                 std::chrono::steady_clock::time_point received, const RpcError& error,
+bool ByteBufferToString(const grpc::ByteBuffer& bytes, std::string& out) {
+  std::vector<grpc::Slice> slices;
+  if (!bytes.Dump(&slices).ok()) return false;
+  out.clear();
+  out.reserve(bytes.Length());
+  for (const grpc::Slice& s : slices) {
+    out.append(reinterpret_cast<const char*>(s.begin()), s.size());
+  }
+  return true;
+}
+
+RpcError MalformedMessage(const std::string& type, size_t bytes, int64_t message_index) {
+  RpcError e;
+  e.code = grpc::StatusCode::INVALID_ARGUMENT;
+  e.reason = v1::ERROR_REASON_MALFORMED_MESSAGE;
+  const std::string which =
+      message_index >= 0 ? absl::StrFormat("message %d of the stream", message_index)
+                         : std::string("the request");
+  e.message = absl::StrFormat(
+      "%s (%d bytes) is not a valid %s: it is truncated, is not protobuf, or has a string field "
+      "that is not UTF-8",
+      which, bytes, type);
+  e.metadata["message_type"] = type;
+  e.metadata["bytes"] = std::to_string(bytes);
+  if (message_index >= 0) e.metadata["message_index"] = std::to_string(message_index);
+  return e;
+}
+
+RpcError UnaryCall::PrepareResponse(const RpcError& error) {
+  if (!error.ok()) return error;
+  if (!SerializeResponse(*wire_response_)) return Internal("the response could not be serialised");
+  return error;
+}
+
+void FinishUnary(ServerCore& core, UnaryCall* call, const char* method,
+                 std::chrono::steady_clock::time_point received, const RpcError& result,
                  LogFields fields) {
+  const RpcError error = call->PrepareResponse(result);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - received).count();
   core.stats().Method(method).Record(static_cast<int>(error.code), seconds);
@@ -28,7 +66,7 @@ void FinishUnary(ServerCore& core, grpc::ServerUnaryReactor* reactor, const char
                             error.code == grpc::StatusCode::DATA_LOSS;
   LogEvent(server_fault ? LogLevel::kError : (error.ok() ? LogLevel::kInfo : LogLevel::kWarn),
            "rpc", fields);
-  reactor->Finish(error.ToGrpcStatus());
+  call->Finish(error.ToGrpcStatus());
   core.busy_calls.fetch_sub(1);
 }
 

@@ -4,46 +4,11 @@
 #include <unordered_map>
 
 #include "absl/strings/str_format.h"
+#include "lanercnn/base/text.h"
 #include "lanercnn/mapdb/map_store.h"
 
 namespace lanercnn::server {
 namespace {
-
-bool ValidUtf8(std::string_view s) {
-  size_t i = 0;
-  while (i < s.size()) {
-    const auto c = static_cast<unsigned char>(s[i]);
-    int extra = 0;
-    uint32_t cp = 0;
-    if (c < 0x80) {
-      ++i;
-      continue;
-    } else if ((c & 0xE0) == 0xC0) {
-      extra = 1;
-      cp = c & 0x1F;
-    } else if ((c & 0xF0) == 0xE0) {
-      extra = 2;
-      cp = c & 0x0F;
-    } else if ((c & 0xF8) == 0xF0) {
-      extra = 3;
-      cp = c & 0x07;
-    } else {
-      return false;
-    }
-    if (i + extra >= s.size()) return false;
-    for (int k = 1; k <= extra; ++k) {
-      const auto d = static_cast<unsigned char>(s[i + k]);
-      if ((d & 0xC0) != 0x80) return false;
-      cp = (cp << 6) | (d & 0x3F);
-    }
-    if ((extra == 1 && cp < 0x80) || (extra == 2 && cp < 0x800) || (extra == 3 && cp < 0x10000) ||
-        cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF)) {
-      return false;
-    }
-    i += extra + 1;
-  }
-  return true;
-}
 
 std::string Describe(double v) {
   if (std::isnan(v)) return "NaN";
@@ -61,7 +26,7 @@ bool IsValidRequestId(std::string_view id) {
   return true;
 }
 
-bool IsValidActorId(std::string_view id) { return !id.empty() && id.size() <= 64 && ValidUtf8(id); }
+bool IsValidActorId(std::string_view id) { return !id.empty() && id.size() <= 64 && base::IsValidUtf8(id); }
 
 std::string ActorLabel(const v1::Actor& actor, int index) {
   if (IsValidActorId(actor.id())) return absl::StrFormat("actor '%s'", actor.id());
@@ -168,6 +133,15 @@ RpcError ValidatePredictRequest(const v1::PredictRequest& r, const ServerLimits&
       if (s.has_vy() && !std::isfinite(s.vy())) {
         add(sp + ".vy", absl::StrFormat("%s: vy is %s", who, Describe(s.vy())));
       }
+      if (s.has_vx() && s.has_vy() && std::isfinite(s.vx()) && std::isfinite(s.vy())) {
+        const double speed = std::hypot(s.vx(), s.vy());
+        if (!(speed <= kMaxRoadUserSpeedMps)) {
+          add(sp + ".vx", absl::StrFormat("%s: speed %s m/s (vx %s, vy %s) is over the %g m/s "
+                                          "no road user reaches: wrong units?",
+                                          who, Describe(speed), Describe(s.vx()), Describe(s.vy()),
+                                          kMaxRoadUserSpeedMps));
+        }
+      }
       if (k > 0) {
         const int64_t prev = a.states(k - 1).timestamp_us();
         if (s.timestamp_us() == prev) {
@@ -190,7 +164,11 @@ RpcError ValidatePredictRequest(const v1::PredictRequest& r, const ServerLimits&
   for (int i = 0; i < r.target_actor_ids_size(); ++i) {
     const std::string& id = r.target_actor_ids(i);
     const std::string path = absl::StrFormat("target_actor_ids[%d]", i);
-    if (first_of_id.find(id) == first_of_id.end()) {
+    if (!IsValidActorId(id)) {
+      // Not echoed: it may be anything up to the message size.
+      add(path, absl::StrFormat("target id of %d bytes: must be 1 to 64 bytes of UTF-8, as "
+                                "actor ids are", id.size()));
+    } else if (first_of_id.find(id) == first_of_id.end()) {
       add(path, absl::StrFormat("actor '%s': names no actor of the request", id));
     } else if (const auto [it, inserted] = target_seen.emplace(id, i); !inserted) {
       add(path,
@@ -224,8 +202,8 @@ RpcError CheckMapDistance(const v1::PredictRequest& r, const mapdb::Box2& b, dou
       if (d > max_distance) {
         e.AddViolation(
             absl::StrFormat("actors[%d].states[%d].x", i, k),
-            absl::StrFormat("%s: position (%.1f, %.1f) is %.0f m outside the map's bounds "
-                            "[%.1f, %.1f] - [%.1f, %.1f] (limit %.0f m): wrong map or frame?",
+            absl::StrFormat("%s: position (%.6g, %.6g) is %.6g m outside the map's bounds "
+                            "[%.6g, %.6g] - [%.6g, %.6g] (limit %.6g m): wrong map or frame?",
                             ActorLabel(a, i), s.x(), s.y(), d, b.min_x, b.min_y, b.max_x, b.max_y,
                             max_distance));
         break;  // One violation per actor is enough.

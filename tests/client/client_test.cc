@@ -3,6 +3,8 @@
 #include "lanercnn/client/client.h"
 
 #include "google/rpc/error_details.pb.h"
+#include <nlohmann/json.hpp>
+
 #include "gtest/gtest.h"
 #include "test_support.h"
 
@@ -80,6 +82,21 @@ TEST(Client, StatusCodeNames) {
   EXPECT_STREQ(StatusCodeName(grpc::StatusCode::INVALID_ARGUMENT), "INVALID_ARGUMENT");
   EXPECT_STREQ(StatusCodeName(grpc::StatusCode::UNAUTHENTICATED), "UNAUTHENTICATED");
   EXPECT_STREQ(StatusCodeName(static_cast<grpc::StatusCode>(99)), "UNKNOWN");
+}
+
+TEST(ClientTest, TheServiceConfigBalancesAndRetriesOnlyReads) {
+  const nlohmann::json one = nlohmann::json::parse(ServiceConfigJson(1));
+  EXPECT_EQ(one["loadBalancingConfig"][0].count("round_robin"), 1u);
+  EXPECT_FALSE(one.contains("methodConfig"));
+  const nlohmann::json three = nlohmann::json::parse(ServiceConfigJson(3));
+  const auto& method = three["methodConfig"][0];
+  EXPECT_EQ(method["retryPolicy"]["maxAttempts"], 3);
+  EXPECT_EQ(method["retryPolicy"]["retryableStatusCodes"][0], "UNAVAILABLE");
+  for (const auto& name : method["name"]) {
+    EXPECT_NE(name["method"], "IngestMap");
+    EXPECT_NE(name["method"], "DeleteMap");
+    EXPECT_NE(name["method"], "ReloadModel");
+  }
 }
 
 }  // namespace

@@ -43,6 +43,7 @@ struct TestServer {
     o.target = server->address();
     o.timeout_seconds = 120;  // Sanitizer builds are slow; no wall-clock bound is tested.
     o.token = std::move(token);
+    o.max_attempts = 1;  // Each call is one attempt: the tests count them.
     return o;
   }
 };

@@ -1,26 +1,17 @@
 // End to end: MapService through the client library — ingest (plain and
 // gzip), list, info, lanes with paging, delete with expected versions, bad
 // uploads, bearer-token auth and read-only replicas.
-#include <zlib.h>
+#include <atomic>
+#include <thread>
 
 #include "e2e/e2e_support.h"
+#include "e2e/process_support.h"
+#include "lanercnn/base/gzip.h"
 
 namespace lanercnn::testing {
 namespace {
 
-std::string Gzip(const std::string& bytes) {
-  z_stream zs{};
-  deflateInit2(&zs, Z_DEFAULT_COMPRESSION, Z_DEFLATED, 16 + MAX_WBITS, 8, Z_DEFAULT_STRATEGY);
-  std::string out(deflateBound(&zs, bytes.size()), '\0');
-  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(bytes.data()));
-  zs.avail_in = static_cast<uInt>(bytes.size());
-  zs.next_out = reinterpret_cast<Bytef*>(out.data());
-  zs.avail_out = static_cast<uInt>(out.size());
-  deflate(&zs, Z_FINISH);
-  out.resize(zs.total_out);
-  deflateEnd(&zs);
-  return out;
-}
+using base::Gzip;
 
 TEST(MapServiceE2E, IngestListInfoLanesDelete) {
   const auto dir = MakeTempDir("maps_e2e");
@@ -221,6 +212,51 @@ TEST(MapServiceE2E, WritesNeedTheBearerTokenAndReadOnlyRefusesThem) {
   EXPECT_EQ(admin.DeleteMap("demo_intersection").error.code, grpc::StatusCode::PERMISSION_DENIED);
   EXPECT_TRUE(admin.Predict(DemoRequest()).ok());
   EXPECT_TRUE(admin.GetServerStatus().value.read_only());
+}
+
+TEST(MapServiceE2E, PublishedReleasesReachNewReplicasAndNeverChangeUnderRunningOnes) {
+  // Map delivery as the deployment does it: lanercnn-map publish writes a new
+  // immutable release and re-points `current`; read-only replicas hold the
+  // release they opened until they restart.
+  const auto dir = MakeTempDir("snapshot_e2e");
+  const std::string root = (dir / "maps").string();
+  const std::string publish = std::string(LANERCNN_MAP_BIN) + " publish --keep 0 --root " + root;
+  ASSERT_EQ(Sh(publish + " " + DemoMapPath()), 0);
+  server::ServerConfig config = TestConfig(dir);
+  config.store = root + "/current";
+  config.read_only = true;
+  auto old_replica = StartTestServer(config, dir);
+  ASSERT_NE(old_replica, nullptr);
+  auto before = old_replica->client->Predict(DemoRequest());
+  ASSERT_TRUE(before.ok()) << before.error.ToString();
+  EXPECT_EQ(before.value.map_version(), 1);
+
+  // Re-ingest while it serves; --keep 0 even deletes the release it reads.
+  ASSERT_EQ(Sh(publish + " " + DemoMapPath()), 0);
+  std::vector<std::thread> callers;
+  std::atomic<int> still_v1{0};
+  for (int i = 0; i < 4; ++i) {
+    callers.emplace_back([&] {
+      auto r = old_replica->client->Predict(DemoRequest());
+      if (r.ok() && r.value.map_version() == 1) ++still_v1;
+    });
+  }
+  for (std::thread& t : callers) t.join();
+  EXPECT_EQ(still_v1.load(), 4);
+  auto info = old_replica->client->GetMap("demo_intersection");
+  ASSERT_TRUE(info.ok()) << info.error.ToString();
+  EXPECT_EQ(info.value.version(), 1);
+
+  // A replica started now (a rollout) serves the new release.
+  const auto dir2 = MakeTempDir("snapshot_e2e_new");
+  server::ServerConfig config2 = config;
+  config2.weights = (dir2 / "weights.safetensors").string();
+  auto new_replica = StartTestServer(config2, dir2);
+  ASSERT_NE(new_replica, nullptr);
+  auto after = new_replica->client->Predict(DemoRequest());
+  ASSERT_TRUE(after.ok()) << after.error.ToString();
+  EXPECT_EQ(after.value.map_version(), 2);
+  EXPECT_EQ(after.value.forecasts_size(), before.value.forecasts_size());
 }
 
 }  // namespace

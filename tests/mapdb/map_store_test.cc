@@ -181,6 +181,58 @@ TEST_F(MapStoreTest, ReadOnlyStoreRefusesWrites) {
             absl::StatusCode::kFailedPrecondition);
 }
 
+TEST_F(MapStoreTest, AStoreOpenedThroughALinkKeepsItsReleaseWhenTheLinkMoves) {
+  // Two sealed releases and a `current` link, as lanercnn-map publish lays them out.
+  IngestSmall("m");
+  ASSERT_TRUE(store_->Seal().ok());
+  store_.reset();
+  namespace fs = std::filesystem;
+  fs::create_directories(dir_ / "releases");
+  fs::rename(path_, dir_ / "releases" / "a.db");
+  fs::copy_file(dir_ / "releases" / "a.db", dir_ / "releases" / "b.db");
+  {
+    auto writer = MapStore::Open((dir_ / "releases" / "b.db").string());
+    ASSERT_TRUE(writer.ok());
+    store_ = *std::move(writer);
+    IngestSmall("m");  // Version 2 in release b.
+    IngestSmall("n");
+    ASSERT_TRUE(store_->Seal().ok());
+    store_.reset();
+  }
+  fs::create_symlink("releases/a.db", dir_ / "current");
+  MapStore::Options ro;
+  ro.read_only = true;
+  auto reader = MapStore::Open((dir_ / "current").string(), ro);
+  ASSERT_TRUE(reader.ok()) << reader.status();
+  EXPECT_EQ((*reader)->release(), fs::canonical(dir_ / "releases" / "a.db").string());
+  // Re-point the link to b and delete a, as a publish with --keep 0 does.
+  fs::create_symlink("releases/b.db", dir_ / "next");
+  fs::rename(dir_ / "next", dir_ / "current");
+  fs::remove(dir_ / "releases" / "a.db");
+  // Every connection, old and newly opened, still reads release a.
+  std::vector<std::thread> threads;
+  std::atomic<int> version_one{0};
+  for (int i = 0; i < 12; ++i) {
+    threads.emplace_back([&] {
+      auto maps = (*reader)->ListMaps();
+      if (maps.ok() && maps->size() == 1 && (*maps)[0].version == 1) ++version_one;
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  EXPECT_EQ(version_one.load(), 12);
+  // A store opened now reads b.
+  auto fresh = MapStore::Open((dir_ / "current").string(), ro);
+  ASSERT_TRUE(fresh.ok()) << fresh.status();
+  auto maps = (*fresh)->ListMaps();
+  ASSERT_TRUE(maps.ok());
+  EXPECT_EQ(maps->size(), 2u);
+  // A dangling link is a clear error.
+  fs::remove(dir_ / "releases" / "b.db");
+  auto dangling = MapStore::Open((dir_ / "current").string(), ro);
+  EXPECT_TRUE(absl::IsNotFound(dangling.status()));
+  EXPECT_THAT(std::string(dangling.status().message()), HasSubstr("which does not exist"));
+}
+
 TEST_F(MapStoreTest, OpenRejectsForeignDatabasesAndMissingDirectories) {
   const auto other = (dir_ / "other.db").string();
   sqlite3* db = nullptr;

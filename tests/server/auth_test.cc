@@ -44,5 +44,21 @@ TEST(Auth, ConstantTimeEquals) {
   EXPECT_TRUE(ConstantTimeEquals("", ""));
 }
 
+TEST(Auth, TwoAuthorizationEntriesAreRefused) {
+  const WriteAuthorizer a("tok", false);
+  std::multimap<grpc::string_ref, grpc::string_ref> md;
+  md.emplace("authorization", "Bearer tok");
+  md.emplace("authorization", "Bearer other");
+  const RpcError e = a.Check(md);
+  EXPECT_EQ(e.code, grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_NE(e.message.find("more than once"), std::string::npos);
+  // Even when both are right: which one counts must not be a guess.
+  std::multimap<grpc::string_ref, grpc::string_ref> both;
+  both.emplace("authorization", "Bearer tok");
+  both.emplace("authorization", "Bearer tok");
+  EXPECT_EQ(a.Check(both).code, grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_TRUE(WriteAuthorizer("", false).Check(both).ok());  // No token: open writes.
+}
+
 }  // namespace
 }  // namespace lanercnn::server

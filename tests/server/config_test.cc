@@ -2,6 +2,10 @@
 // keys and wrong types are named, ranges are checked, thread planning.
 #include "lanercnn/server/config.h"
 
+#include <algorithm>
+#include <filesystem>
+#include <thread>
+
 #include <fstream>
 
 #include "gtest/gtest.h"
@@ -123,6 +127,42 @@ TEST(Config, ProtoViewsMatch) {
   EXPECT_TRUE(ParseActorType("Truck", t).ok());
   EXPECT_EQ(t, v1::ACTOR_TYPE_TRUCK);
   EXPECT_FALSE(ParseActorType("unspecified", t).ok());
+}
+
+TEST(Config, AShortTokenIsWarnedAbout) {
+  EXPECT_NE(WeakTokenWarning("t").find("1 bytes long"), std::string::npos);
+  EXPECT_NE(WeakTokenWarning(std::string(kMinStrongTokenBytes - 1, 'a')), "");
+  EXPECT_EQ(WeakTokenWarning(std::string(kMinStrongTokenBytes, 'a')), "");
+  EXPECT_EQ(WeakTokenWarning(""), "");  // No token: nothing to guess.
+}
+
+TEST(Config, TheCgroupCpuQuotaBoundsTheCores) {
+  // cgroup v2.
+  EXPECT_EQ(CgroupCpuQuota("max 100000", std::nullopt, std::nullopt), std::nullopt);
+  EXPECT_DOUBLE_EQ(*CgroupCpuQuota("200000 100000", std::nullopt, std::nullopt), 2.0);
+  EXPECT_DOUBLE_EQ(*CgroupCpuQuota("150000 100000\n", std::nullopt, std::nullopt), 1.5);
+  EXPECT_EQ(CgroupCpuQuota("garbage", std::nullopt, std::nullopt), std::nullopt);
+  // cgroup v1 (read only when there is no cpu.max).
+  EXPECT_DOUBLE_EQ(*CgroupCpuQuota(std::nullopt, "50000", "100000"), 0.5);
+  EXPECT_EQ(CgroupCpuQuota(std::nullopt, "-1", "100000"), std::nullopt);
+  EXPECT_EQ(CgroupCpuQuota(std::nullopt, std::nullopt, std::nullopt), std::nullopt);
+  // A fixture cgroup tree: 1.5 CPUs -> 2 cores (never more than the machine's).
+  const auto dir = testing::MakeTempDir("cgroup_test");
+  {
+    std::ofstream f(dir / "cpu.max");
+    f << "150000 100000\n";
+  }
+  const int machine = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  EXPECT_EQ(UsableCores(dir.string()), std::min(2, machine));
+  std::filesystem::create_directories(dir / "v1" / "cpu");
+  {
+    std::ofstream q(dir / "v1" / "cpu" / "cpu.cfs_quota_us");
+    q << "25000\n";
+    std::ofstream p(dir / "v1" / "cpu" / "cpu.cfs_period_us");
+    p << "100000\n";
+  }
+  EXPECT_EQ(UsableCores((dir / "v1").string()), 1);
+  EXPECT_EQ(UsableCores((dir / "none").string()), machine);
 }
 
 }  // namespace

@@ -3,8 +3,12 @@
 // where the error has them; the grpc::Status has it in its details.
 #include "lanercnn/server/errors.h"
 
+#include <string>
+#include <vector>
+
 #include "google/rpc/error_details.pb.h"
 #include "gtest/gtest.h"
+#include "lanercnn/server/services.h"
 
 namespace lanercnn::server {
 namespace {
@@ -54,8 +58,8 @@ TEST(Errors, EachKindHasItsDetails) {
   EXPECT_TRUE(Unpack(Unavailable(v1::ERROR_REASON_DRAINING, "bye", 0.5).ToRpcStatus(), retry));
   EXPECT_EQ(retry.retry_delay().nanos(), 500000000);
   google::rpc::ErrorInfo info;
-  ASSERT_TRUE(Unpack(DeadlineExceeded("running the model").ToRpcStatus(), info));
-  EXPECT_EQ(info.metadata().at("stage"), "running the model");
+  ASSERT_TRUE(Unpack(DeadlineExceeded("network", "running the model").ToRpcStatus(), info));
+  EXPECT_EQ(info.metadata().at("stage"), "network");  // A stage name, not a phrase.
   EXPECT_TRUE(RpcError{}.ToGrpcStatus().ok());
 }
 
@@ -72,6 +76,52 @@ TEST(Errors, AbslStatusKeepsItsCode) {
   EXPECT_EQ(e.message, "gone");
   EXPECT_STREQ(StatusCodeName(8), "RESOURCE_EXHAUSTED");
   EXPECT_STREQ(StatusCodeName(99), "UNKNOWN");
+}
+
+TEST(Errors, DetailsStayUnderTheTrailerLimitWhateverIsEchoed) {
+  // 95 long violations with multi-byte text and a control byte: before the
+  // byte caps this was tens of KiB of trailers, refused by clients at 8 KiB.
+  std::vector<FieldViolation> violations;
+  std::string long_text;
+  for (int i = 0; i < 2000; ++i) long_text += "\xc3\xa9";
+  for (int i = 0; i < 95; ++i) {
+    violations.push_back({"actors[" + std::to_string(i) + "].states[0].timestamp_us",
+                          "actor '" + long_text + "\x1b': timestamp 1 is after reference 0"});
+  }
+  RpcError e = InvalidArgument(std::move(violations));
+  e.metadata["actor_id"] = std::string(200000, 'x');
+  const grpc::Status g = e.ToGrpcStatus();
+  // The message is percent-encoded (x3 at worst) and the details base64 (x4/3).
+  const size_t wire = 3 * g.error_message().size() + (g.error_details().size() * 4 + 2) / 3;
+  EXPECT_LT(wire, 6u * 1024) << g.error_message().size() << " + " << g.error_details().size();
+  google::rpc::Status s;
+  ASSERT_TRUE(s.ParseFromString(g.error_details()));
+  google::rpc::BadRequest bad;
+  ASSERT_TRUE(Unpack(s, bad));
+  google::rpc::ErrorInfo info;
+  ASSERT_TRUE(Unpack(s, info));
+  ASSERT_GT(bad.field_violations_size(), 0);
+  EXPECT_EQ(bad.field_violations_size() + std::stoi(info.metadata().at("omitted_violations")), 95);
+  EXPECT_EQ(bad.field_violations(0).description().find('\x1b'), std::string::npos);
+  EXPECT_LE(info.metadata().at("actor_id").size(), kMaxEchoedFieldBytes);
+  EXPECT_LE(g.error_message().size(), kMaxErrorMessageBytes);
+}
+
+TEST(Errors, AMalformedMessageNamesItsTypeSizeAndPlace) {
+  const RpcError e = MalformedMessage("lanercnn.v1.IngestMapRequest", 4, 2);
+  EXPECT_EQ(e.code, grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(e.reason, v1::ERROR_REASON_MALFORMED_MESSAGE);
+  EXPECT_EQ(e.metadata.at("message_index"), "2");
+  EXPECT_NE(e.message.find("message 2 of the stream (4 bytes) is not a valid "
+                           "lanercnn.v1.IngestMapRequest"),
+            std::string::npos);
+}
+
+TEST(Errors, TheServersOwnCancellationSaysSo) {
+  EXPECT_EQ(Cancelled().message, "cancelled by the client");
+  const RpcError e = CancelledByShutdown();
+  EXPECT_EQ(e.code, grpc::StatusCode::CANCELLED);
+  EXPECT_NE(e.message.find("cancelled by the server"), std::string::npos);
 }
 
 }  // namespace

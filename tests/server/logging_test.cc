@@ -28,5 +28,15 @@ TEST(Logging, TextAndJson) {
   LogEvent(LogLevel::kInfo, "test", f);
 }
 
+TEST(Logging, LongAndControlValuesAreBoundedAndEscaped) {
+  LogFields f;
+  f.Add("map_id", std::string(1 << 20, 'm')).Add("request_id", "a\x1b[2Jb");
+  const std::string text = f.Text();
+  EXPECT_LT(text.size(), 2 * kMaxLoggedValueBytes);
+  EXPECT_NE(text.find("more bytes)"), std::string::npos);
+  EXPECT_EQ(text.find('\x1b'), std::string::npos);
+  EXPECT_NE(text.find("a\\\\x1b[2Jb"), std::string::npos) << text;
+}
+
 }  // namespace
 }  // namespace lanercnn::server

@@ -112,5 +112,18 @@ TEST_F(RegionCacheTest, ConcurrentMissesLoadOnce) {
   for (const auto* p : seen) EXPECT_EQ(p, seen[0]);
 }
 
+TEST_F(RegionCacheTest, HugeFiniteBoxesMakeValidKeys) {
+  // Tile indices beyond int64 were an undefined cast (caught by UBSan's
+  // float-cast-overflow); they are clamped, so the key is stable.
+  RegionCache cache(*store_, 64 << 20, 50.0);
+  const mapdb::Box2 huge{-1e300, -1e300, 1e300, 1e300};
+  auto a = cache.Get("demo", version_, huge);
+  ASSERT_TRUE(a.ok()) << a.status();
+  EXPECT_FALSE(a->hit);
+  auto b = cache.Get("demo", version_, huge);
+  ASSERT_TRUE(b.ok());
+  EXPECT_TRUE(b->hit);
+}
+
 }  // namespace
 }  // namespace lanercnn::server

@@ -170,5 +170,27 @@ TEST(Validation, FarOffTheMapIsInvalidNearItIsNot) {
   EXPECT_TRUE(CheckMapDistance(r, bounds, 1000).ok());
 }
 
+TEST(Validation, SpeedsNoRoadUserReachesNameTheField) {
+  v1::PredictRequest r = Good();
+  r.mutable_actors(0)->mutable_states(4)->set_vx(1e308);
+  r.mutable_actors(0)->mutable_states(4)->set_vy(1e308);
+  r.mutable_actors(1)->mutable_states(4)->set_vx(99.0);
+  r.mutable_actors(1)->mutable_states(4)->set_vy(0.0);
+  const RpcError e = ValidatePredictRequest(r, ServerLimits{}, 6);
+  EXPECT_EQ(e.code, grpc::StatusCode::INVALID_ARGUMENT);
+  // %g, not %f: a 309-digit number is no message.
+  EXPECT_TRUE(HasViolation(e, "actors[0].states[4].vx", "speed 1.41421e+308 m/s (vx 1e+308, vy 1e+308)"))
+      << e.message;
+  EXPECT_EQ(e.violations.size(), 1u);  // 99 m/s is a fast car, not an error.
+}
+
+TEST(Validation, TargetIdsAreBoundedAndNotEchoed) {
+  v1::PredictRequest r = Good();
+  r.add_target_actor_ids(std::string(200000, 'z'));
+  const RpcError e = ValidatePredictRequest(r, ServerLimits{}, 6);
+  EXPECT_TRUE(HasViolation(e, "target_actor_ids[0]", "target id of 200000 bytes"));
+  EXPECT_LT(e.violations[0].description.size(), 200u);
+}
+
 }  // namespace
 }  // namespace lanercnn::server

@@ -37,7 +37,18 @@ struct ClientOptions {
   std::string tls_cert_file;               // Client certificate (mutual TLS).
   std::string tls_key_file;
   int max_receive_message_bytes = 64 << 20;
+  // Attempts of a call that changes nothing (Predict and the reads) when a
+  // replica answers UNAVAILABLE (draining, restarting), with 0.1-1 s backoff;
+  // 1 turns retries off. Writes are never retried.
+  int max_attempts = 3;
 };
+
+// The channel's gRPC service config: round_robin over every address the
+// target resolves to (a headless Kubernetes service gives one per replica),
+// and, with max_attempts > 1, retries on UNAVAILABLE for the calls that
+// change nothing. Writes are not retried: an IngestMap whose answer was lost
+// may have landed.
+std::string ServiceConfigJson(int max_attempts);
 
 // "INVALID_ARGUMENT" for grpc::StatusCode::INVALID_ARGUMENT ("UNKNOWN" when out of range).
 const char* StatusCodeName(grpc::StatusCode code);

@@ -100,6 +100,11 @@ class MapStore {
     bool create_if_missing = true;
     int max_connections = 8;
   };
+  // A read-only open through a symbolic link (the `current` link of
+  // lanercnn-map publish) treats the store as a published snapshot: the
+  // release the link points at is held open and read immutable, by every
+  // connection, until the store is closed — re-pointing the link (a new
+  // release) or deleting the old release does not change what it reads.
   static absl::StatusOr<std::unique_ptr<MapStore>> Open(const std::string& path, Options options);
   static absl::StatusOr<std::unique_ptr<MapStore>> Open(const std::string& path) {
     return Open(path, Options{});
@@ -129,6 +134,14 @@ class MapStore {
   absl::StatusOr<IntegrityReport> CheckIntegrity();
 
   const std::string& path() const { return path_; }
+  // The release a snapshot store reads ("" unless the store was opened
+  // read-only through a symbolic link: see Open).
+  const std::string& release() const { return release_; }
+
+  // Moves the whole store into its main file and leaves WAL mode, so the file
+  // can be published as a snapshot (copied, renamed, opened immutable).
+  // Call with no other connection of this store in use.
+  absl::Status Seal();
 
  private:
   class Connection;
@@ -139,6 +152,9 @@ class MapStore {
 
   std::string path_;
   Options options_;
+  int pinned_fd_ = -1;   // A snapshot's release, held open.
+  std::string pinned_;   // "/proc/self/fd/N" of it, what connections open.
+  std::string release_;
   std::mutex pool_mutex_;
   std::vector<std::unique_ptr<Connection>> pool_;
 };

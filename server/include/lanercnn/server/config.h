@@ -10,6 +10,7 @@
 #define LANERCNN_SERVER_CONFIG_H_
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -75,6 +76,10 @@ struct ServerConfig {
   TlsConfig tls;
   std::string metrics_listen;  // host:port of the Prometheus /metrics endpoint; empty: off.
   double drain_timeout_seconds = 30.0;
+  // Connections are closed (GOAWAY, then 30 s of grace for running calls)
+  // after this long, so clients reconnect and spread over replicas an
+  // autoscaler added; 0 keeps them open.
+  double max_connection_age_seconds = 300.0;
   std::string log_level = "info";   // trace, debug, info, warn, error, off.
   std::string log_format = "text";  // text or json (one object per line).
   bool reflection = true;
@@ -94,12 +99,30 @@ absl::Status ValidateConfig(const ServerConfig& config);
 // Reads auth_token_file into auth_token when set (first line, trimmed).
 absl::Status ResolveAuthToken(ServerConfig& config);
 
+// Tokens shorter than this are accepted (a test may want "t") but logged as
+// weak at startup: a guessable token protects nothing.
+inline constexpr size_t kMinStrongTokenBytes = 16;
+// The startup warning for a weak token, or "" when there is none (or the
+// token is strong).
+std::string WeakTokenWarning(const std::string& token);
+
 // Effective worker and engine thread counts for a machine with `cores` cores.
 struct ThreadPlan {
   int workers = 1;
   int engine_threads = 1;
 };
 ThreadPlan PlanThreads(const ServerConfig& config, int cores);
+
+// The cores this process may use: hardware_concurrency(), lowered to the
+// CPU quota of its cgroup (a container's `resources.limits.cpu`) when one is
+// set — cgroup v2 `cpu.max`, else v1 `cpu.cfs_quota_us` / `cpu.cfs_period_us`
+// — rounded up, at least 1. `cgroup_root` is /sys/fs/cgroup outside tests.
+int UsableCores(const std::string& cgroup_root = "/sys/fs/cgroup");
+// The quota in cores from those files' contents (v2 when `cpu_max` is set),
+// or nullopt when there is none ("max", -1, missing or malformed).
+std::optional<double> CgroupCpuQuota(const std::optional<std::string>& cpu_max,
+                                     const std::optional<std::string>& cfs_quota_us,
+                                     const std::optional<std::string>& cfs_period_us);
 
 // ActorType names as in the proto ("ACTOR_TYPE_VEHICLE"), also accepted
 // without the prefix in any case ("vehicle").

@@ -29,6 +29,18 @@ inline constexpr char kErrorDomain[] = "lanercnn.v1";
 // message says how many more there were.
 inline constexpr int kMaxFieldViolations = 100;
 
+// A failed call's message and details travel in gRPC trailers, which clients
+// refuse beyond 8 KiB (the message percent-encoded, the details base64). So
+// the message is cut at kMaxErrorMessageBytes, every echoed string (field,
+// description, metadata value, resource name) at kMaxEchoedFieldBytes with
+// its control bytes escaped, and the BadRequest lists violations while it
+// stays under kMaxViolationBytes, counting the rest in
+// ErrorInfo.metadata.omitted_violations. All of it together stays under
+// 6 KiB on the wire.
+inline constexpr size_t kMaxErrorMessageBytes = 512;
+inline constexpr size_t kMaxEchoedFieldBytes = 200;
+inline constexpr size_t kMaxViolationBytes = 1536;
+
 struct FieldViolation {
   std::string field;  // Path from the request root: "actors[3].states[7].x".
   std::string
@@ -65,8 +77,13 @@ RpcError LimitExceeded(std::string limit, int64_t limit_value, int64_t value, st
 RpcError MapNotFound(const std::string& map_id);
 RpcError Unavailable(v1::ErrorReason reason, std::string message, double retry_seconds);
 RpcError QueueFull(int64_t queue_depth);
-RpcError DeadlineExceeded(std::string stage);
+// `stage` is the stage's name as logs and StageTimings call it ("queue",
+// "region_load", "network", "response", "commit"); `before` says in words
+// what the deadline passed before ("running the model").
+RpcError DeadlineExceeded(std::string stage, std::string before);
 RpcError Cancelled();
+// The server cancelled the call: its drain budget ran out during shutdown.
+RpcError CancelledByShutdown();
 RpcError Internal(std::string message);
 RpcError Unauthenticated(std::string message);
 RpcError ReadOnly();

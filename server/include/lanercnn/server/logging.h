@@ -19,6 +19,10 @@ namespace lanercnn::server {
 
 enum class LogLevel { kDebug, kInfo, kWarn, kError };
 
+// String values longer than this are abbreviated (and every value has its
+// control bytes escaped), so no request can make a log line large.
+inline constexpr size_t kMaxLoggedValueBytes = 512;
+
 class LogFields {
  public:
   LogFields& Add(std::string key, std::string value);

@@ -9,7 +9,8 @@
 //
 // Ingest uses the same code path as `lanercnn-map ingest`
 // (mapdb::DetectMapFormat, ImportMap, Sha256Hex, MapStore::Ingest); the
-// upload is bounded by max_map_bytes before and after gunzip.
+// upload is bounded by max_map_bytes before and after gunzip, and a gzip
+// upload is inflated as it arrives with a bound on the compression ratio.
 #ifndef LANERCNN_SERVER_MAP_OPS_H_
 #define LANERCNN_SERVER_MAP_OPS_H_
 
@@ -17,10 +18,12 @@
 #include <cstdint>
 #include <functional>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
 
+#include "lanercnn/base/gzip.h"
 #include "lanercnn/mapdb/map_store.h"
 #include "lanercnn/server/config.h"
 #include "lanercnn/server/errors.h"
@@ -55,12 +58,21 @@ class MapOps {
     RpcError Commit(const std::function<RpcError()>& abandoned, v1::IngestMapResponse& response);
 
    private:
+    // Inflates what arrived since the last call when the upload is gzip, so
+    // that a bomb is refused while it arrives (base::GzipInflater's ratio
+    // bound), not after it filled max_map_bytes of memory.
+    RpcError InflateArrived(bool at_end);
+
     MapOps& ops_;
     std::chrono::steady_clock::time_point started_;
     bool have_header_ = false;
     v1::IngestMapHeader header_;
-    std::string bytes_;
+    std::string bytes_;  // As uploaded (its size and SHA-256 are checked).
     int64_t messages_ = 0;
+    bool plain_ = false;  // Known not to be gzip.
+    std::unique_ptr<base::GzipInflater> inflater_;
+    size_t inflated_upto_ = 0;  // bytes_ fed to the inflater so far.
+    std::string inflated_;
   };
 
  private:
@@ -79,10 +91,13 @@ class MapOps {
   std::map<std::pair<std::string, int64_t>, double> lengths_;
 };
 
-// Inflates gzip `bytes`, failing with RESOURCE_EXHAUSTED (as an RpcError)
-// past `max_bytes` of output.
-RpcError BoundedGunzip(const std::string& bytes, int64_t max_bytes, const std::string& name,
-                       std::string& out);
+// A QueryLanes page is at most this many bytes (as well as max_results lanes).
+inline constexpr size_t kMaxQueryPageBytes = size_t{4} << 20;
+
+// Thins `lane`'s polylines to every k-th point (k = 2, 4, 8, ...; first and
+// last kept) until its encoding is at most `max_bytes`, and marks it
+// simplified; a lane that fits is left as it is.
+void ThinToFit(v1::Lane& lane, size_t max_bytes);
 
 }  // namespace lanercnn::server
 

@@ -38,6 +38,8 @@ struct PredictContext {
   SteadyTime enqueued;  // When it was queued for a worker.
   SteadyTime deadline = SteadyTime::max();
   std::function<bool()> cancelled;  // May be empty.
+  // Who cancelled: the client, or the server's forced shutdown. May be empty.
+  std::function<RpcError()> cancelled_error;
   int64_t validation_us = 0;
   std::string request_id;  // Effective id (the request's or generated).
 };

@@ -49,6 +49,14 @@ class ServerCore {
   const ServerConfig& config() const { return config_; }
   v1::ServingState state() const { return state_.load(); }
   void BeginDrain() { state_.store(v1::SERVING_STATE_DRAINING); }
+  // Set when the drain budget ran out and the server cancels what still
+  // runs: such calls are the server's cancellations, not the client's.
+  void BeginForcedShutdown() { forced_shutdown_.store(true); }
+  bool forced_shutdown() const { return forced_shutdown_.load(); }
+  // Cancelled() worded for who cancelled.
+  RpcError CancelledError() const {
+    return forced_shutdown() ? CancelledByShutdown() : Cancelled();
+  }
 
   // OK while SERVING; UNAVAILABLE (WARMING_UP / DRAINING + RetryInfo) otherwise.
   RpcError CheckAccepting() const;
@@ -60,7 +68,11 @@ class ServerCore {
   MapOps& maps() { return *maps_; }
   Predictor& predictor() { return *predictor_; }
   WorkerPool& predict_pool() { return *predict_pool_; }
+  // Store writes (ingest commits, deletes) and model reloads.
   WorkerPool& map_pool() { return *map_pool_; }
+  // Store reads (ListMaps, GetMap, QueryLanes): a pool of their own, so a
+  // long ingest never makes a listing wait.
+  WorkerPool& map_read_pool() { return *map_read_pool_; }
   bool loaded() const { return loaded_.load(); }
 
   ModelRegistry& models() { return models_; }
@@ -85,6 +97,7 @@ class ServerCore {
   ServerConfig config_;
   std::atomic<v1::ServingState> state_{v1::SERVING_STATE_STARTING};
   std::atomic<bool> loaded_{false};
+  std::atomic<bool> forced_shutdown_{false};
   ThreadPlan plan_;
   ModelRegistry models_;
   Stats stats_;
@@ -100,6 +113,7 @@ class ServerCore {
   std::unique_ptr<Predictor> predictor_;
   std::unique_ptr<WorkerPool> predict_pool_;
   std::unique_ptr<WorkerPool> map_pool_;
+  std::unique_ptr<WorkerPool> map_read_pool_;
 };
 
 }  // namespace lanercnn::server

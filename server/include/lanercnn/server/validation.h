@@ -9,6 +9,17 @@
 #ifndef LANERCNN_SERVER_VALIDATION_H_
 #define LANERCNN_SERVER_VALIDATION_H_
 
+// No road user moves faster (highD's fastest cars are near 70 m/s): a state
+// velocity above this is a unit or encoding error, and honouring it would
+// pull a whole map into one LaneRoI.
+inline constexpr double kMaxRoadUserSpeedMps = 100.0;
+
+// The widest map region one actor's history may ask for: its positions over
+// the history plus the forecast horizon at kMaxRoadUserSpeedMps, with room to
+// spare. Histories whose positions imply more (e.g. metres apart within
+// microseconds) are refused by the predictor, naming the actor.
+inline constexpr double kMaxActorRegionSideM = 1500.0;
+
 #include <string>
 #include <string_view>
 
