@@ -2,7 +2,6 @@
 #include "lanercnn/mapdb/map_store.h"
 
 #include <errno.h>
-#include <fcntl.h>
 #include <openssl/evp.h>
 #include <sqlite3.h>
 #include <unistd.h>
@@ -281,8 +280,8 @@ class MapStore::Connection {
     statements_.clear();
     sqlite3_close_v2(db_);
   }
-  // `pinned` (non-empty) is the file name to open instead of `path`: a
-  // snapshot's release, held open by the store (see MapStore::Open).
+  // `pinned` (non-empty) is the file to open instead of `path`: a
+  // snapshot's release (see MapStore::Open).
   static absl::StatusOr<std::unique_ptr<Connection>> Open(const std::string& path,
                                                           const Options& options,
                                                           const std::string& pinned = "") {
@@ -360,10 +359,7 @@ class MapStore::Lease {
 
 MapStore::MapStore(std::string path, Options options)
     : path_(std::move(path)), options_(options) {}
-MapStore::~MapStore() {
-  pool_.clear();
-  if (pinned_fd_ >= 0) ::close(pinned_fd_);
-}
+MapStore::~MapStore() = default;
 
 absl::Status MapStore::Seal() {
   if (options_.read_only) return absl::FailedPreconditionError("Seal needs a writable store");
@@ -381,9 +377,10 @@ absl::StatusOr<std::unique_ptr<MapStore>> MapStore::Open(const std::string& path
   if (!options.read_only) LANERCNN_RETURN_IF_ERROR(CheckWritable(path));
   std::error_code link_error;
   if (options.read_only && std::filesystem::is_symlink(path, link_error)) {
-    // A published snapshot (lanercnn-map publish): hold the release the link
-    // points at now, by descriptor, so that re-pointing the link or deleting
-    // an old release never changes what this store reads.
+    // A published snapshot (lanercnn-map publish): every connection is
+    // opened now, on the release the link points at, and kept, so that
+    // re-pointing the link or deleting an old release never changes what
+    // this store reads (an open file outlives its name).
     std::error_code ec;
     const std::filesystem::path release = std::filesystem::canonical(path, ec);
     if (ec) {
@@ -391,15 +388,9 @@ absl::StatusOr<std::unique_ptr<MapStore>> MapStore::Open(const std::string& path
           "cannot open map store %s: the link points at %s, which does not exist", path,
           std::filesystem::read_symlink(path, ec).string()));
     }
-    store->pinned_fd_ = ::open(release.c_str(), O_RDONLY | O_CLOEXEC);
-    if (store->pinned_fd_ < 0) {
-      return absl::NotFoundError(absl::StrFormat("cannot open map store %s (release %s): %s", path,
-                                                 release.string(), std::strerror(errno)));
-    }
-    store->pinned_ = absl::StrFormat("/proc/self/fd/%d", store->pinned_fd_);
     store->release_ = release.string();
   }
-  LANERCNN_ASSIGN_OR_RETURN(c, Connection::Open(path, options, store->pinned_));
+  LANERCNN_ASSIGN_OR_RETURN(c, Connection::Open(path, options, store->release_));
   if (!options.read_only) {
     LANERCNN_RETURN_IF_ERROR(Exec(c->db(), "PRAGMA journal_mode = WAL"));
     LANERCNN_RETURN_IF_ERROR(Exec(c->db(), "PRAGMA synchronous = NORMAL"));
@@ -427,10 +418,25 @@ absl::StatusOr<std::unique_ptr<MapStore>> MapStore::Open(const std::string& path
     }
   }
   store->pool_.push_back(std::move(c));
+  if (!store->release_.empty()) {
+    for (int i = 1; i < std::max(options.max_connections, 1); ++i) {
+      LANERCNN_ASSIGN_OR_RETURN(more, Connection::Open(path, options, store->release_));
+      store->pool_.push_back(std::move(more));
+    }
+  }
   return store;
 }
 
 absl::StatusOr<MapStore::Lease> MapStore::Borrow() {
+  if (!release_.empty()) {
+    // A snapshot never opens a connection later (its release may be gone by
+    // then): a caller waits for one of the connections opened with the store.
+    std::unique_lock<std::mutex> lock(pool_mutex_);
+    pool_returned_.wait(lock, [this] { return !pool_.empty(); });
+    auto c = std::move(pool_.back());
+    pool_.pop_back();
+    return Lease(this, std::move(c));
+  }
   {
     std::lock_guard<std::mutex> lock(pool_mutex_);
     if (!pool_.empty()) {
@@ -439,14 +445,17 @@ absl::StatusOr<MapStore::Lease> MapStore::Borrow() {
       return Lease(this, std::move(c));
     }
   }
-  LANERCNN_ASSIGN_OR_RETURN(c, Connection::Open(path_, options_, pinned_));
+  LANERCNN_ASSIGN_OR_RETURN(c, Connection::Open(path_, options_, release_));
   return Lease(this, std::move(c));
 }
 
 void MapStore::Return(std::unique_ptr<Connection> c) {
   c->ResetAll();
   std::lock_guard<std::mutex> lock(pool_mutex_);
-  if (static_cast<int>(pool_.size()) < options_.max_connections) pool_.push_back(std::move(c));
+  if (!release_.empty() || static_cast<int>(pool_.size()) < options_.max_connections) {
+    pool_.push_back(std::move(c));
+    pool_returned_.notify_one();
+  }
 }
 
 namespace {

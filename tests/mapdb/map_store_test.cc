@@ -7,6 +7,7 @@
 #include <set>
 #include <thread>
 
+#include "absl/strings/str_format.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "mapdb/test_maps.h"
@@ -215,7 +216,12 @@ TEST_F(MapStoreTest, AStoreOpenedThroughALinkKeepsItsReleaseWhenTheLinkMoves) {
   for (int i = 0; i < 12; ++i) {
     threads.emplace_back([&] {
       auto maps = (*reader)->ListMaps();
-      if (maps.ok() && maps->size() == 1 && (*maps)[0].version == 1) ++version_one;
+      if (maps.ok() && maps->size() == 1 && (*maps)[0].version == 1) {
+        ++version_one;
+      } else {
+        ADD_FAILURE() << (maps.ok() ? absl::StrFormat("%d maps", maps->size())
+                                    : std::string(maps.status().message()));
+      }
     });
   }
   for (std::thread& t : threads) t.join();

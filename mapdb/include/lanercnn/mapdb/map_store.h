@@ -20,6 +20,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <condition_variable>
 #include <mutex>
 #include <string>
 #include <string_view>
@@ -101,10 +102,11 @@ class MapStore {
     int max_connections = 8;
   };
   // A read-only open through a symbolic link (the `current` link of
-  // lanercnn-map publish) treats the store as a published snapshot: the
-  // release the link points at is held open and read immutable, by every
-  // connection, until the store is closed — re-pointing the link (a new
-  // release) or deleting the old release does not change what it reads.
+  // lanercnn-map publish) treats the store as a published snapshot: all
+  // max_connections connections are opened at once on the release the link
+  // points at, read immutable, and kept until the store is closed (callers
+  // beyond them wait for one) — so re-pointing the link (a new release) or
+  // deleting the old release does not change what the store reads.
   static absl::StatusOr<std::unique_ptr<MapStore>> Open(const std::string& path, Options options);
   static absl::StatusOr<std::unique_ptr<MapStore>> Open(const std::string& path) {
     return Open(path, Options{});
@@ -152,9 +154,8 @@ class MapStore {
 
   std::string path_;
   Options options_;
-  int pinned_fd_ = -1;   // A snapshot's release, held open.
-  std::string pinned_;   // "/proc/self/fd/N" of it, what connections open.
-  std::string release_;
+  std::string release_;  // A snapshot's release ("" otherwise).
+  std::condition_variable pool_returned_;
   std::mutex pool_mutex_;
   std::vector<std::unique_ptr<Connection>> pool_;
 };
