@@ -13,6 +13,7 @@ foreach(_b ${_benches})
     LANERCNN_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     LANERCNN_DEFAULT_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
 endforeach()
+target_link_libraries(train_bench PRIVATE lanercnn_train_core)
 if(TARGET twin_bench)
   target_link_libraries(twin_bench PRIVATE lanercnn_train)
 endif()

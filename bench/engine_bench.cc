@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "absl/status/status.h"
+#include "bench/gemm_bench.h"
 #include "bench/real_track_scenes.h"
 #include "lanercnn/mapdb/file_io.h"
 #include "lanercnn/mapdb/importer.h"
@@ -268,33 +269,7 @@ BENCHMARK_CAPTURE(BM_PredictFromStore, all_maps, StoreContents::kEverySharedMap)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
-void BM_EigenGemm(benchmark::State& state) {
-  const ModelConfig c;
-  const Eigen::Index rows = state.range(0);
-  const int threads = static_cast<int>(state.range(1));
-  const Eigen::Index depth = static_cast<Eigen::Index>(c.num_relations() + 1) * c.channels;
-  RowMatrix a = RowMatrix::Random(rows, depth);
-  RowMatrix b = RowMatrix::Random(depth, c.channels);
-  RowMatrix y(rows, c.channels);
-  for (auto _ : state) {
-    // Eigen's own threading is off in this build: split the rows by hand,
-    // one contiguous block per thread (the best case for a row split).
-#pragma omp parallel for num_threads(threads) schedule(static)
-    for (int t = 0; t < threads; ++t) {
-      const Eigen::Index begin = rows * t / threads, end = rows * (t + 1) / threads;
-      y.middleRows(begin, end - begin).noalias() = a.middleRows(begin, end - begin) * b;
-    }
-    benchmark::DoNotOptimize(y.data());
-  }
-  const double flops = 2.0 * static_cast<double>(rows) * depth * c.channels;
-  state.counters["GFLOPs"] =
-      benchmark::Counter(flops / 1e9, benchmark::Counter::kIsIterationInvariantRate);
-}
-BENCHMARK(BM_EigenGemm)
-    ->ArgsProduct({{1000, 8000, 40000}, {1, 2}})
-    ->ArgNames({"rows", "threads"})
-    ->Unit(benchmark::kMillisecond)
-    ->UseRealTime();
+LANERCNN_REGISTER_GEMM_BENCH(1000, 8000, 40000);
 
 }  // namespace
 }  // namespace lanercnn::model

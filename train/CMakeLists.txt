@@ -1,11 +1,40 @@
-# The libtorch trainer (built only with -DLANERCNN_BUILD_TRAINER=ON): the
-# libtorch twin of the network, labels, losses, the sample cache, validation,
-# checkpoints and the `lanercnn-train` CLI. docs/training.md describes it.
-lanercnn_add_library(lanercnn_train ${CMAKE_CURRENT_SOURCE_DIR}
-  DEPS lanercnn_model lanercnn_scenes lanercnn_mapdb ${TORCH_LIBRARIES} absl::status
-       absl::statusor absl::strings absl::str_format
-  PRIVATE_DEPS nlohmann_json::nlohmann_json ZLIB::ZLIB)
-target_compile_definitions(lanercnn_train PRIVATE LANERCNN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+# lanercnn_train_core: everything of training that needs no tensor library —
+# labels, samples and their cache, configs, validation, and the objective's
+# arithmetic (loss.h) — built always, so its tests run in CI.
+# lanercnn_train: the libtorch trainer on top of it (the libtorch twin of the
+# network, checkpoints, the training loop and the `lanercnn-train` CLI), built
+# only with -DLANERCNN_BUILD_TRAINER=ON. docs/training.md describes both.
+find_package(OpenMP REQUIRED)
+set(_train_dir ${CMAKE_CURRENT_SOURCE_DIR})
+add_library(lanercnn_train_core STATIC
+  ${_train_dir}/src/dataset.cc
+  ${_train_dir}/src/labels.cc
+  ${_train_dir}/src/loss.cc
+  ${_train_dir}/src/native_adam.cc
+  ${_train_dir}/src/native_step.cc
+  ${_train_dir}/src/sample.cc
+  ${_train_dir}/src/sample_cache.cc
+  ${_train_dir}/src/train_config.cc
+  ${_train_dir}/src/validation.cc)
+target_include_directories(lanercnn_train_core PUBLIC ${_train_dir}/include PRIVATE ${_train_dir}/src)
+target_link_libraries(lanercnn_train_core
+  PUBLIC lanercnn_model lanercnn_scenes lanercnn_mapdb absl::status absl::statusor absl::strings
+         absl::str_format lanercnn_options
+  PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB OpenMP::OpenMP_CXX)
 
-add_executable(lanercnn-train ${CMAKE_CURRENT_SOURCE_DIR}/tools/train_cli.cc)
-target_link_libraries(lanercnn-train PRIVATE lanercnn_train CLI11::CLI11 nlohmann_json::nlohmann_json)
+if(LANERCNN_BUILD_TRAINER)
+  add_library(lanercnn_train STATIC
+    ${_train_dir}/src/adam.cc
+    ${_train_dir}/src/checkpoint.cc
+    ${_train_dir}/src/objective.cc
+    ${_train_dir}/src/scene_tensors.cc
+    ${_train_dir}/src/torch_network.cc
+    ${_train_dir}/src/trainer.cc)
+  target_include_directories(lanercnn_train PUBLIC ${_train_dir}/include PRIVATE ${_train_dir}/src)
+  target_link_libraries(lanercnn_train PUBLIC lanercnn_train_core ${TORCH_LIBRARIES}
+                        PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB)
+  target_compile_definitions(lanercnn_train PRIVATE LANERCNN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+
+  add_executable(lanercnn-train ${_train_dir}/tools/train_cli.cc)
+  target_link_libraries(lanercnn-train PRIVATE lanercnn_train CLI11::CLI11 nlohmann_json::nlohmann_json)
+endif()

@@ -9,7 +9,7 @@
 #include "gtest/gtest.h"
 #include "lanercnn/model/decode.h"
 #include "lanercnn/train/labels.h"
-#include "lanercnn/train/objective.h"
+#include "lanercnn/train/loss.h"
 #include "lanercnn/train/sample.h"
 #include "lanercnn/train/sample_cache.h"
 #include "train/train_test_support.h"

@@ -14,6 +14,7 @@
 #include "lanercnn/model/scene_input.h"
 #include "lanercnn/scenes/dataset.h"
 #include "lanercnn/scenes/windows.h"
+#include "lanercnn/train/sample.h"
 #include "model/model_test_scene.h"
 #include "test_support.h"
 
@@ -62,6 +63,17 @@ inline scenes::Window WithConstantVelocityFuture(scenes::Window w) {
     }
   }
   return w;
+}
+
+// A training sample of FixtureScene(name) with constant-velocity futures
+// (every track supervised).
+inline train::TrainingSample FixtureSample(const std::string& name,
+                                           const model::ModelConfig& config = {}) {
+  auto scene = FixtureScene(name, config);
+  const scenes::Window w = WithConstantVelocityFuture(scene.window);
+  auto s = train::BuildSample(*scene.region, w, config, {});
+  EXPECT_TRUE(s.ok()) << s.status();
+  return s.ok() ? *std::move(s) : train::TrainingSample{};
 }
 
 // A busy window of the first INTERACTION recording under DataDir() (the

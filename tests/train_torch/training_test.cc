@@ -21,13 +21,7 @@
 namespace lanercnn::train {
 namespace {
 
-TrainingSample FixtureSample(const std::string& name) {
-  auto scene = lanercnn::testing::FixtureScene(name);
-  const scenes::Window w = lanercnn::testing::WithConstantVelocityFuture(scene.window);
-  auto s = BuildSample(*scene.region, w, model::ModelConfig{}, {});
-  EXPECT_TRUE(s.ok()) << s.status();
-  return *std::move(s);
-}
+using lanercnn::testing::FixtureSample;
 
 std::vector<torch::Tensor> Tensors(const TorchNetwork& net) {
   std::vector<torch::Tensor> out;

@@ -25,25 +25,6 @@ Tensor FloatTensor(const std::vector<float>& v, std::vector<int64_t> shape) {
 
 }  // namespace
 
-std::vector<int64_t> SelectHardNegatives(std::span<const int64_t> candidates,
-                                         std::span<const float> logits, double fraction,
-                                         int hardest, std::mt19937_64& rng) {
-  std::vector<int64_t> pool(candidates.begin(), candidates.end());
-  const auto n = static_cast<int64_t>(pool.size());
-  const auto keep =
-      std::min<int64_t>(n, static_cast<int64_t>(std::ceil(fraction * static_cast<double>(n))));
-  // Partial Fisher-Yates: the first `keep` entries are a uniform sample.
-  for (int64_t i = 0; i < keep; ++i) {
-    std::uniform_int_distribution<int64_t> pick(i, n - 1);
-    std::swap(pool[i], pool[pick(rng)]);
-  }
-  pool.resize(keep);
-  std::stable_sort(pool.begin(), pool.end(),
-                   [&](int64_t a, int64_t b) { return logits[a] > logits[b]; });
-  if (static_cast<int64_t>(pool.size()) > hardest) pool.resize(std::max(hardest, 0));
-  return pool;
-}
-
 absl::StatusOr<LossTerms> ComputeLoss(const TorchNetwork& network,
                                       std::span<const TrainingSample* const> batch,
                                       const LossOptions& options, uint64_t seed) {
@@ -69,6 +50,7 @@ absl::StatusOr<LossTerms> ComputeLoss(const TorchNetwork& network,
     const float* rs = residuals.data_ptr<float>();
     std::mt19937_64 rng(seed);
 
+    // The selection is loss.h's, window by window, shifted to stacked rows.
     std::vector<int64_t> positive_rows, negative_rows;
     std::vector<float> goal_targets;
     model::PoolPairs refine_pairs;
@@ -77,48 +59,18 @@ absl::StatusOr<LossTerms> ComputeLoss(const TorchNetwork& network,
     int32_t items = 0;
     for (size_t k = 0; k < batch.size(); ++k) {
       const TrainingSample& sample = *batch[k];
-      const model::SceneInput& in = sample.input;
       const int64_t n0 = offsets.node_offset[k];
-      model::NetworkOutput local;  // This sample's (detached) head outputs, for GoalOfNode.
-      if (config.use_refinement && !sample.labels.empty()) {
-        local.goal_logits = Eigen::Map<const Eigen::VectorXf>(lg.data() + n0, in.num_nodes());
-        local.goal_residuals = Eigen::Map<const model::RowMatrix>(rs + n0 * 4, in.num_nodes(), 4);
-      }
-      std::vector<int> actors;
-      std::vector<std::vector<model::Proposal>> proposals;
-      for (const ActorLabel& label : sample.labels) {
-        const model::EncodedActor& a = in.actors[label.actor];
-        const int64_t base = n0 + a.first_node;
-        positive_rows.push_back(base + label.positive);
-        goal_targets.insert(goal_targets.end(), label.goal_target.begin(), label.goal_target.end());
-        std::vector<int64_t> candidates;
-        for (int32_t i : NegativeNodes(in, label, options.negative_radius_m)) {
-          candidates.push_back(base + i);
-        }
-        const std::vector<int64_t> hard = SelectHardNegatives(
-            candidates, lg, options.negative_fraction, options.hardest_negatives, rng);
-        negative_rows.insert(negative_rows.end(), hard.begin(), hard.end());
-        if (!config.use_refinement) continue;
-        const model::Goal goal = model::GoalOfNode(in, label.actor, label.positive, local);
-        auto proposal = model::ProposeTrajectory(goal.position, goal.heading, a.speed_mps, config);
-        if (!proposal.ok()) continue;
-        auto sd = model::FrenetResiduals(proposal->frame, proposal->rollout.arc_lengths,
-                                         label.future);
-        if (!sd.ok()) continue;
-        bool finite = true;
-        for (const model::Vec2& v : *sd) finite = finite && std::isfinite(v.x()) && std::isfinite(v.y());
-        if (!finite) continue;
-        for (const model::Vec2& v : *sd) {
-          refine_targets.push_back(static_cast<float>(v.x()));
-          refine_targets.push_back(static_cast<float>(v.y()));
-        }
-        actors.push_back(label.actor);
-        proposals.push_back({*std::move(proposal)});
-      }
-      if (!actors.empty()) {
-        const model::PoolPairs pairs = model::BuildRefinePairs(in, actors, proposals);
-        model::AppendPairs(pairs, items * t, static_cast<int32_t>(n0), refine_pairs);
-        items += static_cast<int32_t>(actors.size());
+      const int64_t n = sample.input.num_nodes();
+      const model::RowMatrix window_residuals = Eigen::Map<const model::RowMatrix>(rs + n0 * 4, n, 4);
+      const WindowTargets w = ChooseWindowTargets(sample, lg.subspan(n0, n), window_residuals,
+                                                  config, options, rng);
+      for (int64_t node : w.positive_nodes) positive_rows.push_back(n0 + node);
+      for (const auto& g : w.goal_targets) goal_targets.insert(goal_targets.end(), g.begin(), g.end());
+      for (int64_t node : w.negative_nodes) negative_rows.push_back(n0 + node);
+      if (w.refine_items > 0) {
+        model::AppendPairs(w.refine_pairs, items * t, static_cast<int32_t>(n0), refine_pairs);
+        refine_targets.insert(refine_targets.end(), w.refine_targets.begin(), w.refine_targets.end());
+        items += w.refine_items;
       }
     }
     refine_pairs.num_targets = items * t;

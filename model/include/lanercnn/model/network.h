@@ -20,11 +20,25 @@
 //
 // NetworkWeights owns every tensor; Parameters() lists them with their
 // PyTorch names (the safetensors names) in a fixed order.
+//
+// Training: NetworkForward with a NetworkTape records what NetworkBackward
+// needs (the serving bits either way: it is the same code, the tape only
+// copies activations out), and NetworkBackward turns the gradients of the
+// three outputs into every weight's gradient, added into a holder shaped like
+// the weights (ZerosLike). The refinement head has its own pair,
+// RefineForward / RefineBackward, whose node-feature gradient is the third
+// input of NetworkBackward. Like the layers, the weights, the passes and the
+// tapes are templates over the scalar type: NetworkWeights (float) is the
+// product's, double is for the gradient checks; the SceneInput stays float
+// in both (input data, exact in double). Gradients are the same bits run to
+// run and at any thread count.
 #ifndef LANERCNN_MODEL_NETWORK_H_
 #define LANERCNN_MODEL_NETWORK_H_
 
+#include <concepts>
 #include <cstdint>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -38,63 +52,147 @@ namespace lanercnn::model {
 
 struct SceneInput;
 
-struct NetworkBlock {
-  std::vector<LaneConvWeights> convs;
-  ShortcutWeights shortcut;  // Unused (and not listed) without use_shortcut.
+template <typename T>
+struct NetworkBlockT {
+  std::vector<LaneConvWeightsT<T>> convs;
+  ShortcutWeightsT<T> shortcut;  // Unused (and not listed) without use_shortcut.
 };
+using NetworkBlock = NetworkBlockT<float>;
 
-struct NetworkWeights {
+template <typename T>
+struct NetworkWeightsT {
   ModelConfig config;
-  Linear input_fc1;
-  LayerNormWeights input_norm1;
-  Linear input_fc2;
-  LayerNormWeights input_norm2;
-  std::vector<NetworkBlock> encoder;
-  LanePoolWeights gather;
-  std::vector<LaneConvWeights> interactor;
-  LanePoolWeights scatter;
-  std::vector<NetworkBlock> decoder;
-  Mlp2 cls_head;
-  Mlp2 reg_head;
-  ShortcutWeights refine_shortcut;
-  Mlp2 refine_head;
+  LinearT<T> input_fc1;
+  LayerNormWeightsT<T> input_norm1;
+  LinearT<T> input_fc2;
+  LayerNormWeightsT<T> input_norm2;
+  std::vector<NetworkBlockT<T>> encoder;
+  LanePoolWeightsT<T> gather;
+  std::vector<LaneConvWeightsT<T>> interactor;
+  LanePoolWeightsT<T> scatter;
+  std::vector<NetworkBlockT<T>> decoder;
+  Mlp2T<T> cls_head;
+  Mlp2T<T> reg_head;
+  ShortcutWeightsT<T> refine_shortcut;
+  Mlp2T<T> refine_head;
 
   // Zero-filled tensors of the right shapes (LayerNorm gains 1).
-  static NetworkWeights Allocate(const ModelConfig& config);
-  // Seeded random weights: tests and benchmarks only.
-  static NetworkWeights Random(const ModelConfig& config, uint32_t seed);
+  static NetworkWeightsT Allocate(const ModelConfig& config);
+  // Seeded random weights: tests and benchmarks only. The values are drawn
+  // in float, so the double weights of a seed are the float ones widened.
+  static NetworkWeightsT Random(const ModelConfig& config, uint32_t seed);
   // The config from the file's metadata, then every tensor, checked by
-  // CheckTensors against ExpectedTensors(config) first.
-  static absl::StatusOr<NetworkWeights> FromSafetensors(const SafetensorsFile& file);
-  static absl::StatusOr<NetworkWeights> Load(const std::string& path);
+  // CheckTensors against ExpectedTensors(config) first. The files hold F32.
+  static absl::StatusOr<NetworkWeightsT> FromSafetensors(
+      const SafetensorsFile& file) requires std::same_as<T, float>;
+  static absl::StatusOr<NetworkWeightsT> Load(
+      const std::string& path) requires std::same_as<T, float>;
 
   // Every tensor with its name, in ExpectedTensors order. The refs point into
   // this object: do not move it while holding them.
-  std::vector<ParamRef> Parameters();
+  std::vector<ParamRefT<T>> Parameters();
   int64_t NumParameters();
   // Adds every tensor (F32, PyTorch layout) and the config to `writer`.
-  absl::Status AddTo(SafetensorsWriter& writer);
+  absl::Status AddTo(SafetensorsWriter& writer) requires std::same_as<T, float>;
 };
+using NetworkWeights = NetworkWeightsT<float>;
+
+// Gradient holder for training: the shapes of `like`, every tensor zero
+// (LayerNorm gains too); its Parameters() list the gradients in the order and
+// with the names of the weights', which is how an optimiser pairs them.
+template <typename T>
+NetworkWeightsT<T> ZerosLike(const NetworkWeightsT<T>& like);
 
 // Torch layout <-> engine layout for one parameter.
 void ReadTorchLayout(const ParamRef& p, const std::vector<float>& torch_values);
 std::vector<float> WriteTorchLayout(const ParamRef& p);
 
-struct NetworkOutput {
-  RowMatrix node_features;    // Final RoI embeddings, nodes x C.
-  Eigen::VectorXf goal_logits;  // Per stacked node.
-  RowMatrix goal_residuals;   // nodes x 4 (along, across, sin, cos).
+template <typename T>
+struct NetworkOutputT {
+  RowMatrixT<T> node_features;   // Final RoI embeddings, nodes x C.
+  VectorT<T> goal_logits;        // Per stacked node.
+  RowMatrixT<T> goal_residuals;  // nodes x 4 (along, across, sin, cos).
+};
+using NetworkOutput = NetworkOutputT<float>;
+
+// What NetworkBackward needs of one encoder / decoder block.
+template <typename T>
+struct NetworkBlockTape {
+  std::vector<LaneConvTape<T>> convs;
+  ShortcutTape<T> shortcut;  // Empty without use_shortcut.
 };
 
-// The forward pass up to the heads. InvalidArgument when `input` does not fit
-// the weights (feature width, relation count).
-absl::StatusOr<NetworkOutput> NetworkForward(const NetworkWeights& w, const SceneInput& input);
+// What NetworkBackward needs, in the order of the forward. The layers' tapes
+// keep their own inputs; the network adds only the input MLP's activations
+// and the compiled graphs (so the backward does not compile them again).
+template <typename T>
+struct NetworkTape {
+  int32_t num_nodes = 0;
+  IncomingEdges roi_graph;
+  IncomingEdges global_graph;  // Empty when the interactor did not run.
+  LayerNormTape<T> input_norm1;
+  RowMatrixT<T> input_hidden;  // ReLU(LN_1(fc1(x))): fc2's input, and its ReLU's mask.
+  LayerNormTape<T> input_norm2;
+  RowMatrixT<T> input_output;  // ReLU(LN_2(fc2(.))): the second ReLU's mask.
+  std::vector<NetworkBlockTape<T>> encoder;
+  bool ran_interactor = false;  // use_interactor and the scene has nodes.
+  LanePoolTape<T> gather;
+  std::vector<LaneConvTape<T>> interactor;
+  LanePoolTape<T> scatter;
+  std::vector<NetworkBlockTape<T>> decoder;
+  Mlp2Tape<T> cls_head;
+  Mlp2Tape<T> reg_head;
+};
+
+// The forward pass up to the heads; with a tape, also records it (resizing
+// it) and gives the same bits. InvalidArgument when `input` does not fit the
+// weights (feature width, relation count).
+template <typename T>
+absl::StatusOr<NetworkOutputT<T>> NetworkForward(const NetworkWeightsT<T>& w,
+                                                 const SceneInput& input,
+                                                 NetworkTape<T>* tape = nullptr);
+
+// NetworkForward's backward on the same `input`: the gradients of the loss
+// with respect to the three outputs in, every weight's gradient added into
+// `grad` (e.g. ZerosLike(w)). An empty gradient stands for zero (a loss that
+// does not use that output; T comes from the weights, so `{}` converts);
+// d_node_features is what RefineBackward returns.
+// The input features get no gradient (data). InvalidArgument when the tape is
+// not of this input, a gradient has the wrong shape, or `grad` is not shaped
+// like `w`.
+template <typename T>
+absl::Status NetworkBackward(const NetworkWeightsT<T>& w, const SceneInput& input,
+                             const NetworkTape<T>& tape,
+                             const std::type_identity_t<VectorT<T>>& d_goal_logits,
+                             const std::type_identity_t<RowMatrixT<T>>& d_goal_residuals,
+                             const std::type_identity_t<RowMatrixT<T>>& d_node_features,
+                             NetworkWeightsT<T>& grad);
+
+// What RefineBackward needs.
+template <typename T>
+struct RefineTape {
+  ShortcutTape<T> shortcut;
+  Mlp2Tape<T> head;
+};
 
 // The refinement head for `items` proposals: `pairs` pools each proposal's
 // future_steps waypoint vectors (target item * T + k) from `node_features`.
-// Returns items x 2T residuals.
-RowMatrix RefineForward(const NetworkWeights& w, const RowMatrix& node_features,
-                        const PoolPairs& pairs, int items);
+// Returns items x 2T residuals; with a tape, also records it (same bits).
+template <typename T>
+RowMatrixT<T> RefineForward(const NetworkWeightsT<T>& w, const RowMatrixT<T>& node_features,
+                            const PoolPairs& pairs, int items, RefineTape<T>* tape = nullptr);
+
+// RefineForward's backward: returns dL/d(node_features) (nodes x C, for
+// NetworkBackward) and adds the refinement weights' gradients into `grad`.
+// FailedPrecondition without use_refinement; InvalidArgument when the tape,
+// `pairs` or `d_refined` do not fit.
+template <typename T>
+absl::StatusOr<RowMatrixT<T>> RefineBackward(const NetworkWeightsT<T>& w,
+                                             const RowMatrixT<T>& node_features,
+                                             const PoolPairs& pairs, int items,
+                                             const RefineTape<T>& tape,
+                                             const std::type_identity_t<RowMatrixT<T>>& d_refined,
+                                             NetworkWeightsT<T>& grad);
 
 // Floating-point operations of NetworkForward on `input` (a multiply-add is
 // 2; the matrix products, the relation and pooling sums; LayerNorm, ReLU and

@@ -31,25 +31,11 @@
 #include <torch/types.h>
 
 #include "absl/status/statusor.h"
+#include "lanercnn/train/loss.h"
 #include "lanercnn/train/sample.h"
 #include "lanercnn/train/torch_network.h"
 
 namespace lanercnn::train {
-
-struct LossOptions {
-  double negative_radius_m = 6.0;
-  double negative_fraction = 0.25;
-  int hardest_negatives = 100;
-  double reg_weight = 0.5;
-  double refine_weight = 0.2;
-};
-
-// OHEM's selection from `candidates` (indices into `logits`): a random
-// ceil(fraction * n) of them, then the `hardest` with the highest logits
-// (ties: the earlier drawn). Returned in decreasing logit order.
-std::vector<int64_t> SelectHardNegatives(std::span<const int64_t> candidates,
-                                         std::span<const float> logits, double fraction,
-                                         int hardest, std::mt19937_64& rng);
 
 struct LossTerms {
   torch::Tensor total;  // Scalar, differentiable.

@@ -13,7 +13,7 @@
 #include "absl/status/statusor.h"
 #include "lanercnn/model/model_config.h"
 #include "lanercnn/scenes/windows.h"
-#include "lanercnn/train/objective.h"
+#include "lanercnn/train/loss.h"
 #include "lanercnn/train/sample.h"
 
 namespace lanercnn::train {

@@ -1,0 +1,43 @@
+// One training step's arithmetic on the engine's own kernels: the batch's
+// loss (loss.h, exactly objective.h's) and its gradient with respect to
+// every weight, by the taped forward and the backward written beside each
+// layer in model/. No tensor library.
+//
+// Data parallel: the batch's windows are cut into `threads` contiguous
+// shares, one worker each (its kernels single-threaded, so the work is not
+// oversubscribed); each worker keeps its own gradient holder and the holders
+// are summed in worker order. So the same batch, seed and thread count give
+// bit-identical gradients. Activations are kept per window, for the windows
+// of the step, until their backward has run.
+#ifndef LANERCNN_TRAIN_NATIVE_STEP_H_
+#define LANERCNN_TRAIN_NATIVE_STEP_H_
+
+#include <cstdint>
+#include <span>
+
+#include "absl/status/statusor.h"
+#include "lanercnn/model/network.h"
+#include "lanercnn/train/loss.h"
+#include "lanercnn/train/sample.h"
+
+namespace lanercnn::train {
+
+struct NativeStepResult {
+  LossValues loss;  // The batch's terms (total = cls + w_reg reg + w_ref refine).
+  BatchCounts counts;
+  int64_t nodes = 0;  // RoI nodes of the batch.
+};
+
+// Adds the gradient of the batch's total loss into `grad` (shaped like `w`:
+// model::ZerosLike). FailedPrecondition when the batch supervises no actor;
+// the network's own errors otherwise.
+absl::StatusOr<NativeStepResult> NativeLossAndGradient(
+    const model::NetworkWeights& w, std::span<const TrainingSample* const> batch,
+    const LossOptions& options, uint64_t seed, int threads, model::NetworkWeights& grad);
+
+// Adds every tensor of `from` into `into` (same shapes), in Parameters() order.
+void AddGradients(model::NetworkWeights& from, model::NetworkWeights& into);
+
+}  // namespace lanercnn::train
+
+#endif  // LANERCNN_TRAIN_NATIVE_STEP_H_
