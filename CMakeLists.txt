@@ -46,7 +46,7 @@ if(LANERCNN_BUILD_TRAINER)
   find_package(Torch CONFIG REQUIRED)
 endif()
 
-# ---- Modules (dependencies point down DESIGN.md's table) ------------------------
+# ---- Modules (dependencies point down docs/architecture.md's table) -------------
 add_subdirectory(base)
 add_subdirectory(proto)
 add_subdirectory(mapdb)

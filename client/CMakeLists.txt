@@ -1,5 +1,5 @@
 # lanercnn_client: the C++ client library (proto and gRPC only; it never
-# links the model, see DESIGN.md); lanercnn-client: the CLI. See docs/client.md.
+# links the model, see docs/architecture.md); lanercnn-client: the CLI. See docs/client.md.
 set(_health_proto ${CMAKE_CURRENT_SOURCE_DIR}/proto/grpc/health/v1/health.proto)
 set(_health_gen ${CMAKE_CURRENT_BINARY_DIR}/gen)
 file(MAKE_DIRECTORY ${_health_gen})

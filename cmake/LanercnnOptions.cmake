@@ -12,6 +12,13 @@ target_compile_options(lanercnn_options INTERFACE $<$<CXX_COMPILER_ID:GNU>:-Wno-
 # machine. One definition for every target keeps Eigen's templates identical
 # across translation units.
 target_compile_definitions(lanercnn_options INTERFACE EIGEN_DONT_PARALLELIZE)
+# Line tables only: enough for stack traces, sanitizer reports and perf, and
+# full debug info made every build about 30 % slower to compile (the project
+# is built three times in CI). -DLANERCNN_FULL_DEBUG_INFO=ON keeps -g.
+option(LANERCNN_FULL_DEBUG_INFO "Full debug info (-g) instead of line tables (-g1)" OFF)
+if(NOT LANERCNN_FULL_DEBUG_INFO)
+  target_compile_options(lanercnn_options INTERFACE $<$<CONFIG:RelWithDebInfo,Debug>:-g1>)
+endif()
 # Boost 1.74 geometry includes headers it deprecated itself; the notice is noise.
 target_compile_definitions(lanercnn_options INTERFACE BOOST_ALLOW_DEPRECATED_HEADERS)
 if(LANERCNN_ISA)

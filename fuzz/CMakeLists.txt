@@ -1,13 +1,15 @@
-# libFuzzer targets (issue 8). Configure a separate build with clang:
-#   CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DLANERCNN_BUILD_FUZZERS=ON \
-#     -DLANERCNN_BUILD_TESTS=OFF -DLANERCNN_BUILD_BENCHMARKS=OFF
-# scripts/fuzz.sh does that, seeds the corpora and runs each target for a bounded time.
+# libFuzzer targets, built with clang in the sanitizer tree
+# (scripts/build-sanitized.sh); scripts/fuzz.sh builds them, seeds the corpora
+# and runs each target for a bounded time.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "LANERCNN_BUILD_FUZZERS needs clang (libFuzzer)")
 endif()
 
+# `fuzzers` builds every target below.
+add_custom_target(fuzzers)
 function(lanercnn_add_fuzzer name source)
   add_executable(${name} ${source})
+  add_dependencies(fuzzers ${name})
   target_link_libraries(${name} PRIVATE ${ARGN})
   target_link_options(${name} PRIVATE -fsanitize=fuzzer)
 endfunction()

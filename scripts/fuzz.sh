@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Builds the libFuzzer targets (fuzz/) with clang + ASan + UBSan and runs each
+# Builds the libFuzzer targets (fuzz/) with clang + ASan + UBSan in build-asan/ and runs each
 # for a bounded time on corpora seeded from our fixtures and, when present,
 # the heads of the real shared files ($LANERCNN_DATA). Corpora, crash
 # artifacts and the summary live in out/fuzz/ (git-ignored; the shared data is
@@ -38,11 +38,9 @@ declare -A ci_runs=(
 )
 if [[ $install == 1 ]]; then scripts/install-deps.sh --fuzz; fi
 
-CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DLANERCNN_BUILD_FUZZERS=ON \
-  -DLANERCNN_BUILD_TESTS=OFF -DLANERCNN_BUILD_BENCHMARKS=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-  >/dev/null
-ninja -C build-fuzz lanercnn-client \
-  $(ninja -C build-fuzz -t targets all | sed -n 's/^\(fuzz_[a-z0-9_]*\): .*/\1/p' | sort -u)
+# The fuzzers share build-asan/ with the sanitizer test suites (the same
+# libraries, instrumented once); only the fuzz targets and the client are built.
+scripts/build-sanitized.sh lanercnn-client fuzzers
 
 out=out/fuzz
 if [[ $ci == 1 ]]; then
@@ -81,7 +79,7 @@ seed fuzz_safetensors $(ls models/*.safetensors 2>/dev/null | head -1)
 mkdir -p "$out/seeds/fuzz_predict_request"
 i=0
 for scene in client/examples/*.json tests/fixtures/scenes/json/*.json; do
-  build-fuzz/client/lanercnn-client predict --print-request "$scene" \
+  build-asan/client/lanercnn-client predict --print-request "$scene" \
     > "$out/seeds/fuzz_predict_request/request_$i.json" 2>/dev/null || rm -f "$out/seeds/fuzz_predict_request/request_$i.json"
   i=$((i + 1))
 done
@@ -89,7 +87,7 @@ done
 summary="$out/summary.md"
 printf '| target | seconds | runs | coverage (edges) | corpus | crashes |\n|---|---:|---:|---:|---:|---:|\n' > "$summary"
 status=0
-for bin in build-fuzz/fuzz/fuzz_*; do
+for bin in build-asan/fuzz/fuzz_*; do
   target="$(basename "$bin")"
   if [[ ${#filters[@]} -gt 0 ]]; then
     keep=0; for f in "${filters[@]}"; do [[ "$target" == *"$f"* ]] && keep=1; done

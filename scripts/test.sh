@@ -4,7 +4,8 @@
 # ../shared/data) and skip with a message when it is absent.
 #
 # Usage: scripts/test.sh [--sanitize] [--tsan] [--no-install]
-#   --sanitize  also build build-asan/ with ASan+UBSan and run the suite there
+#   --sanitize  also build build-asan/ (clang, ASan+UBSan, scripts/build-sanitized.sh)
+#               and run the suite there
 #   --tsan      also build build-tsan/ with ThreadSanitizer and run the concurrency
 #               suites there: the server's unit tests and the engine's
 #               concurrent-call test
@@ -21,16 +22,16 @@ for arg in "$@"; do
     *) echo "unknown option $arg" >&2; exit 2 ;;
   esac
 done
-if [[ $install == 1 ]]; then scripts/install-deps.sh; fi
+if [[ $install == 1 ]]; then
+  if [[ $sanitize == 1 ]]; then scripts/install-deps.sh --fuzz; else scripts/install-deps.sh; fi
+fi
 jobs="$(nproc)"
 
 scripts/build.sh build
 ctest --test-dir build --output-on-failure -j "$jobs" --timeout 600
 
 if [[ $sanitize == 1 ]]; then
-  # Sanitizer runs skip ISA tuning and optimise lightly so reports stay readable.
-  scripts/build.sh build-asan -DLANERCNN_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug \
-    -DLANERCNN_BUILD_BENCHMARKS=OFF
+  scripts/build-sanitized.sh
   ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
     ctest --test-dir build-asan --output-on-failure -j "$jobs" --timeout 1200
 fi
@@ -42,14 +43,12 @@ if [[ $tsan == 1 ]]; then
   # (worker pools, region cache, map catalog, model registry, stats, engine).
   # The end-to-end suites are left out: Debian's gRPC is not built with TSan,
   # so every hand-off through its completion queues reads as a race.
-  targets=$(ninja -C build-tsan -t targets all |
-    sed -n 's/^\(tests\/server_[a-z0-9_]*_test\|tests\/model_engine_test\): .*/\1/p' | sort -u)
-  ninja -C build-tsan $targets
+  ninja -C build-tsan server_tests model_engine_tsan_tests
   # libgomp is not instrumented, so OpenMP teams would be reported as races;
   # one OpenMP thread per call keeps the engine's own loops on the calling
   # thread while every other thread is checked.
   export OMP_NUM_THREADS=1
   export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$PWD/tests/tsan.supp"
   ctest --test-dir build-tsan --output-on-failure -j "$jobs" --timeout 1200 -L '^server$'
-  ctest --test-dir build-tsan --output-on-failure --timeout 1200 -R '^EngineTest\.'
+  ctest --test-dir build-tsan --output-on-failure --timeout 1200 -L '^model_tsan$' -R '^EngineTest\.'
 fi

@@ -1,6 +1,10 @@
-# Every tests/<module>/*_test.cc is its own GoogleTest executable, registered
-# with ctest. Tests find their fixtures through LANERCNN_SOURCE_DIR and the real
-# data through $LANERCNN_DATA (default ../shared/data beside the checkout).
+# Every tests/<module>/*_test.cc is compiled into one GoogleTest executable per
+# module, tests/<module>_tests, and each test is registered with ctest on its
+# own (labelled with the module), so ctest runs each in a fresh process. One
+# executable per module, not per file: linking and discovering 70-odd sanitizer
+# binaries cost more than compiling half of them. Tests find their fixtures
+# through LANERCNN_SOURCE_DIR and the real data through $LANERCNN_DATA (default
+# ../shared/data beside the checkout).
 set(LANERCNN_DEFAULT_DATA "${CMAKE_SOURCE_DIR}/../shared/data")
 
 # The helpers every suite shares (fixture and data paths, temp dirs), built once.
@@ -11,23 +15,25 @@ target_compile_definitions(lanercnn_test_support PRIVATE
   LANERCNN_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   LANERCNN_DEFAULT_DATA="${LANERCNN_DEFAULT_DATA}")
 
+# lanercnn_add_test_executable(TARGET SOURCES... [DEPS ...] [LABEL module])
+function(lanercnn_add_test_executable target)
+  cmake_parse_arguments(ARG "" "LABEL" "SOURCES;DEPS" ${ARGN})
+  add_executable(${target} ${ARG_SOURCES})
+  target_link_libraries(${target} PRIVATE ${ARG_DEPS} lanercnn_test_support GTest::gtest
+                        GTest::gmock GTest::gtest_main)
+  target_compile_definitions(${target} PRIVATE
+    LANERCNN_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+    LANERCNN_DEFAULT_DATA="${LANERCNN_DEFAULT_DATA}"
+    LANERCNN_MAP_CLI="$<TARGET_FILE:lanercnn-map>")
+  add_dependencies(${target} lanercnn-map)
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS ${ARG_LABEL} ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1")
+endfunction()
+
 function(lanercnn_add_tests module)
   cmake_parse_arguments(ARG "" "" "DEPS" ${ARGN})
   file(GLOB _tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.cc)
-  foreach(_t ${_tests})
-    get_filename_component(_name ${_t} NAME_WE)
-    set(_target ${module}_${_name})
-    add_executable(${_target} ${_t})
-    target_link_libraries(${_target} PRIVATE ${ARG_DEPS} lanercnn_test_support GTest::gtest
-                          GTest::gmock GTest::gtest_main)
-    target_compile_definitions(${_target} PRIVATE
-      LANERCNN_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
-      LANERCNN_DEFAULT_DATA="${LANERCNN_DEFAULT_DATA}"
-      LANERCNN_MAP_CLI="$<TARGET_FILE:lanercnn-map>")
-    add_dependencies(${_target} lanercnn-map)
-    gtest_discover_tests(${_target} DISCOVERY_TIMEOUT 60
-      PROPERTIES LABELS ${module} ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1")
-  endforeach()
+  lanercnn_add_test_executable(${module}_tests SOURCES ${_tests} DEPS ${ARG_DEPS} LABEL ${module})
 endfunction()
 
 lanercnn_add_tests(base DEPS lanercnn_base)
@@ -54,13 +60,17 @@ endif()
 if(TARGET lanercnn_server AND TARGET lanercnn_client)
   lanercnn_add_tests(e2e DEPS lanercnn_server lanercnn_client nlohmann_json::nlohmann_json)
   # The end-to-end tests also run the real binaries.
-  file(GLOB _e2e_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/e2e/*_test.cc)
-  foreach(_t ${_e2e_tests})
-    get_filename_component(_name ${_t} NAME_WE)
-    target_compile_definitions(e2e_${_name} PRIVATE
-      LANERCNN_SERVER_BIN="$<TARGET_FILE:lanercnn-server>"
-      LANERCNN_CLIENT_BIN="$<TARGET_FILE:lanercnn-client>"
-      LANERCNN_MAP_BIN="$<TARGET_FILE:lanercnn-map>")
-    add_dependencies(e2e_${_name} lanercnn-server lanercnn-client lanercnn-map)
-  endforeach()
+  target_compile_definitions(e2e_tests PRIVATE
+    LANERCNN_SERVER_BIN="$<TARGET_FILE:lanercnn-server>"
+    LANERCNN_CLIENT_BIN="$<TARGET_FILE:lanercnn-client>"
+    LANERCNN_MAP_BIN="$<TARGET_FILE:lanercnn-map>")
+  add_dependencies(e2e_tests lanercnn-server lanercnn-client lanercnn-map)
+endif()
+
+if(LANERCNN_TSAN)
+  # The ThreadSanitizer pass checks the engine's concurrent calls without
+  # building every model suite: engine_test alone (scripts/test.sh --tsan).
+  lanercnn_add_test_executable(model_engine_tsan_tests
+    SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/model/engine_test.cc
+    DEPS lanercnn_model nlohmann_json::nlohmann_json LABEL model_tsan)
 endif()

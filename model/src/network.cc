@@ -180,9 +180,8 @@ std::vector<float> WriteTorchLayout(const ParamRef& p) {
   return v;
 }
 
-template <typename T>
-absl::StatusOr<NetworkWeightsT<T>> NetworkWeightsT<T>::FromSafetensors(
-    const SafetensorsFile& file) requires std::same_as<T, float> {
+template <>
+absl::StatusOr<NetworkWeights> NetworkWeights::FromSafetensors(const SafetensorsFile& file) {
   auto json = file.ConfigJson();
   if (!json.ok()) return json.status();
   auto config = ModelConfig::FromJson(*json);
@@ -206,16 +205,15 @@ absl::StatusOr<NetworkWeightsT<T>> NetworkWeightsT<T>::FromSafetensors(
   return w;
 }
 
-template <typename T>
-absl::StatusOr<NetworkWeightsT<T>> NetworkWeightsT<T>::Load(
-    const std::string& path) requires std::same_as<T, float> {
+template <>
+absl::StatusOr<NetworkWeights> NetworkWeights::Load(const std::string& path) {
   auto file = SafetensorsFile::Load(path);
   if (!file.ok()) return file.status();
   return FromSafetensors(*file);
 }
 
-template <typename T>
-absl::Status NetworkWeightsT<T>::AddTo(SafetensorsWriter& writer) requires std::same_as<T, float> {
+template <>
+absl::Status NetworkWeights::AddTo(SafetensorsWriter& writer) {
   for (ParamRef& p : Parameters()) {
     const std::vector<float> v = WriteTorchLayout(p);
     std::string bytes(v.size() * sizeof(float), '\0');
@@ -263,8 +261,10 @@ void AddShortcutBackward(const ShortcutWeightsT<T>& w, const SceneInput& in,
                          const ShortcutTape<T>& tape, RowMatrixT<T>& grad_f,
                          ShortcutWeightsT<T>& grad) {
   const auto actors = static_cast<Eigen::Index>(in.actors.size());
-  RowMatrixT<T> grad_g(actors, grad_f.cols());
+  RowMatrixT<T> grad_g = RowMatrixT<T>::Zero(actors, grad_f.cols());
   for (Eigen::Index a = 0; a < actors; ++a) {
+    // A block of an empty matrix offsets its null data pointer (undefined).
+    if (in.actors[a].num_nodes == 0) continue;
     grad_g.row(a) =
         grad_f.middleRows(in.actors[a].first_node, in.actors[a].num_nodes).colwise().sum();
   }

@@ -81,7 +81,7 @@ TEST(Client, UnreadableTlsFilesAreNamedBeforeAnyConnection) {
 TEST(Client, StatusCodeNames) {
   EXPECT_STREQ(StatusCodeName(grpc::StatusCode::INVALID_ARGUMENT), "INVALID_ARGUMENT");
   EXPECT_STREQ(StatusCodeName(grpc::StatusCode::UNAUTHENTICATED), "UNAUTHENTICATED");
-  EXPECT_STREQ(StatusCodeName(static_cast<grpc::StatusCode>(99)), "UNKNOWN");
+  EXPECT_STREQ(StatusCodeName(grpc::StatusCode::DO_NOT_USE), "UNKNOWN");
 }
 
 TEST(ClientTest, TheServiceConfigBalancesAndRetriesOnlyReads) {

@@ -2,6 +2,7 @@
 // gzip), list, info, lanes with paging, delete with expected versions, bad
 // uploads, bearer-token auth and read-only replicas.
 #include <atomic>
+#include <future>
 #include <thread>
 
 #include "e2e/e2e_support.h"
@@ -257,6 +258,33 @@ TEST(MapServiceE2E, PublishedReleasesReachNewReplicasAndNeverChangeUnderRunningO
   ASSERT_TRUE(after.ok()) << after.error.ToString();
   EXPECT_EQ(after.value.map_version(), 2);
   EXPECT_EQ(after.value.forecasts_size(), before.value.forecasts_size());
+}
+
+
+TEST(MapServiceE2E, ReadsAreAnsweredWhileEveryWriteWorkerIsBusy) {
+  const auto dir = MakeTempDir("maps_e2e_reads_during_writes");
+  server::ServerConfig config = TestConfig(dir);
+  config.map_workers = 1;
+  auto ts = StartTestServer(config, dir);
+  ASSERT_NE(ts, nullptr);
+  client::Client& c = *ts->client;
+  ASSERT_TRUE(c.IngestMapFile(DemoMapPath()).ok());
+  // The write pool's only worker is held, as a long ingest (a big or bombed
+  // upload) would hold it; it is released only after the reads came back.
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::promise<void> holding;
+  ASSERT_TRUE(ts->server->core().map_pool().TrySubmit([released, &holding] {
+    holding.set_value();
+    released.wait();
+  }));
+  holding.get_future().wait();
+  auto list = c.ListMaps(10);
+  auto info = c.GetMap("demo_intersection");
+  release.set_value();
+  ASSERT_TRUE(list.ok()) << list.error.ToString();
+  EXPECT_EQ(list.value.maps_size(), 1);
+  EXPECT_TRUE(info.ok()) << info.error.ToString();
 }
 
 }  // namespace

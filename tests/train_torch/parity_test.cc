@@ -1,6 +1,8 @@
 // The libtorch twin and the Eigen engine give the same outputs from the same
 // weights: logits, goal residuals, final embeddings and the decoded
-// trajectories (refinement included), max abs difference < 1e-4.
+// trajectories (refinement included), max abs difference < 1e-4; and the
+// native training step gives autograd's loss (relative 1e-5) and gradients
+// (1e-4 of each tensor's largest) on the same batch and seed.
 #include <cmath>
 #include <cstdio>
 
@@ -10,6 +12,8 @@
 #include "lanercnn/model/decode.h"
 #include "lanercnn/model/engine.h"
 #include "lanercnn/model/network.h"
+#include "lanercnn/train/native_step.h"
+#include "lanercnn/train/objective.h"
 #include "lanercnn/train/scene_tensors.h"
 #include "lanercnn/train/torch_network.h"
 #include "train/train_test_support.h"
@@ -213,6 +217,72 @@ TEST(ParityTest, TorchInitialisedNetworkExportsToTheEngine) {
   auto p = engine->Predict(scene.window, *scene.store, AllTracks(scene.window));
   ASSERT_TRUE(p.ok()) << p.status();
   EXPECT_EQ(p->actors.size(), scene.window.tracks.size());
+}
+
+
+// The batch's loss and every parameter's gradient, native against autograd.
+void ExpectTrainingParity(const model::ModelConfig& config,
+                          const std::vector<const TrainingSample*>& batch, uint64_t seed) {
+  auto net = TorchNetwork::Create(config, 11);
+  ASSERT_TRUE(net.ok()) << net.status();
+  const model::NetworkWeights w = net->ToWeights();
+  auto terms = ComputeLoss(*net, batch, {}, seed);
+  ASSERT_TRUE(terms.ok()) << terms.status();
+  terms->total.backward();
+  model::NetworkWeights grad = model::ZerosLike(w);
+  auto native = NativeLossAndGradient(w, batch, {}, seed, 2, grad);
+  ASSERT_TRUE(native.ok()) << native.status();
+  const double torch_loss = terms->total.item<double>();
+  EXPECT_NEAR(native->loss.total, torch_loss, 1e-5 * std::max(1.0, std::abs(torch_loss)));
+  EXPECT_NEAR(native->loss.cls, terms->cls, 1e-5 * std::max(1.0, std::abs(terms->cls)));
+  EXPECT_NEAR(native->loss.reg, terms->reg, 1e-5 * std::max(1.0, std::abs(terms->reg)));
+  EXPECT_NEAR(native->loss.refine, terms->refine, 1e-5 * std::max(1.0, std::abs(terms->refine)));
+  EXPECT_EQ(native->counts.positives, terms->positives);
+  EXPECT_EQ(native->counts.negatives, terms->negatives);
+  EXPECT_EQ(native->counts.refine_items, terms->refined);
+  std::vector<model::ParamRef> refs = grad.Parameters();
+  ASSERT_EQ(refs.size(), net->parameters().size());
+  double worst_relative = 0;
+  for (size_t k = 0; k < refs.size(); ++k) {
+    const torch::Tensor g = net->parameters()[k].tensor.grad();
+    ASSERT_TRUE(g.defined()) << refs[k].name;
+    const torch::Tensor c = g.detach().contiguous();
+    const std::vector<float> mine = model::WriteTorchLayout(refs[k]);
+    ASSERT_EQ(static_cast<int64_t>(mine.size()), c.numel()) << refs[k].name;
+    double scale = 0, diff = 0;
+    for (int64_t i = 0; i < c.numel(); ++i) {
+      scale = std::max(scale, std::abs(double(c.data_ptr<float>()[i])));
+      diff = std::max(diff, std::abs(double(c.data_ptr<float>()[i]) - mine[i]));
+    }
+    EXPECT_LE(diff, 1e-4 * std::max(scale, 1e-3)) << refs[k].name << " (largest " << scale << ")";
+    worst_relative = std::max(worst_relative, diff / std::max(scale, 1e-3));
+  }
+  std::printf("  loss %.6f (native %.6f); %zu gradients, worst |native - autograd| %.2e of the "
+              "tensor's largest\n",
+              torch_loss, native->loss.total, refs.size(), worst_relative);
+}
+
+TEST(ParityTest, NativeLossAndGradientsMatchAutogradOnTheFixture) {
+  model::ModelConfig config;
+  const TrainingSample a = lanercnn::testing::FixtureSample("parity_grad_a", config);
+  const TrainingSample b = lanercnn::testing::FixtureSample("parity_grad_b", config);
+  ExpectTrainingParity(config, {&a, &b}, 5);
+  model::ModelConfig ablated;
+  ablated.use_interactor = false;
+  ablated.use_shortcut = false;
+  const TrainingSample c = lanercnn::testing::FixtureSample("parity_grad_c", ablated);
+  ExpectTrainingParity(ablated, {&c}, 6);
+}
+
+TEST(ParityTest, NativeLossAndGradientsMatchAutogradOnARealWindow) {
+  std::string why;
+  model::ModelConfig config;
+  auto scene = lanercnn::testing::InteractionScene("parity_grad_real", &why, config);
+  if (!scene) GTEST_SKIP() << why;
+  auto s = BuildSample(*scene->region, scene->window, config, {});
+  ASSERT_TRUE(s.ok()) << s.status();
+  if (s->labels.empty()) GTEST_SKIP() << "the busiest window supervises no actor";
+  ExpectTrainingParity(config, {&*s}, 7);
 }
 
 }  // namespace

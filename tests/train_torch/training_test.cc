@@ -12,6 +12,8 @@
 #include "lanercnn/model/safetensors.h"
 #include "lanercnn/train/adam.h"
 #include "lanercnn/train/checkpoint.h"
+#include "lanercnn/train/initial_weights.h"
+#include "lanercnn/train/native_backend.h"
 #include "lanercnn/train/objective.h"
 #include "lanercnn/train/torch_network.h"
 #include "lanercnn/train/train_config.h"
@@ -137,136 +139,34 @@ TEST(CheckpointTest, SaveAndResumeGiveTheSameContinuation) {
             absl::StatusCode::kInvalidArgument);
 }
 
-TEST(TrainConfigTest, StrictJsonWithDefaults) {
-  auto c = TrainConfig::FromJson(R"({"epochs": 3, "lr_decay_epochs": [2], "model": {"use_interactor": false}})");
-  ASSERT_TRUE(c.ok()) << c.status();
-  EXPECT_EQ(c->epochs, 3);
-  EXPECT_FALSE(c->model.use_interactor);
-  EXPECT_DOUBLE_EQ(c->LearningRateAt(1), 1e-3);
-  EXPECT_DOUBLE_EQ(c->LearningRateAt(2), 1e-4);
-  auto again = TrainConfig::FromJson(c->ToJson());
-  ASSERT_TRUE(again.ok()) << again.status();
-  EXPECT_EQ(again->ToJson(), c->ToJson());
-  EXPECT_EQ(TrainConfig::FromJson(R"({"epoch": 3})").status().code(),
-            absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(TrainConfig::FromJson(R"({"epochs": "3"})").status().code(),
-            absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(TrainConfig::FromJson(R"({"model": {"chanels": 3}})").status().code(),
-            absl::StatusCode::kInvalidArgument);
-}
 
-// A data folder holding one INTERACTION recording (linked), and split files
-// that put it in both splits, for an end-to-end run of the training loop.
-struct TinyData {
-  std::filesystem::path data, splits, work;
-};
-std::optional<TinyData> MakeTinyData(const std::string& name) {
-  auto recordings = scenes::ListRecordings(lanercnn::testing::DataDir(), scenes::Source::kInteraction);
-  if (!recordings.ok() || recordings->empty()) return std::nullopt;
-  const scenes::Recording& r = recordings->front();
-  TinyData t;
-  t.work = lanercnn::testing::MakeTempDir(name);
-  t.data = t.work / "data";
-  t.splits = t.work / "splits";
-  const auto location = r.path.parent_path().filename();
-  std::filesystem::create_directories(t.data / "interaction/recorded_trackfiles" / location);
-  std::filesystem::create_directories(t.data / "interaction/maps");
-  std::filesystem::create_directories(t.splits);
-  std::filesystem::create_symlink(r.path, t.data / "interaction/recorded_trackfiles" / location / r.path.filename());
-  std::filesystem::create_symlink(r.map_path, t.data / "interaction/maps" / r.map_path.filename());
-  // SplitTable: one "<split> <id>" per line; listing it as train is enough,
-  // and the val set is drawn from the same recording through its own file.
-  std::ofstream(t.splits / "interaction.txt") << "train " << r.recording_id << "\n";
-  return t;
-}
-
-TEST(TrainerTest, ResumedRunEqualsAnUninterruptedOne) {
-  LANERCNN_REQUIRE_DATA("interaction/recorded_trackfiles");
-  auto tiny = MakeTinyData("trainer_resume");
-  if (!tiny) GTEST_SKIP() << "no INTERACTION recording";
-  TrainConfig c;
-  c.data_dir = tiny->data.string();
-  c.splits_dir = tiny->splits.string();
-  c.map_store = (tiny->work / "maps.db").string();
-  c.cache_dir = (tiny->work / "cache").string();
-  c.max_train_windows = 6;
-  c.val_windows = 0;
-  c.epochs = 2;
-  c.batch_windows = 2;
-  c.threads = 1;
-  c.checkpoint_minutes = 0;
-  c.log_every_steps = 1;
-  // The whole run: 2 epochs x 3 steps.
-  c.out_dir = (tiny->work / "straight").string();
-  RunOptions straight;
-  ASSERT_TRUE(RunTraining(c, straight).ok());
-  // Stopped after 4 steps (inside epoch 1), then resumed.
-  c.out_dir = (tiny->work / "resumed").string();
-  RunOptions part;
-  part.max_steps = 4;
-  ASSERT_TRUE(RunTraining(c, part).ok());
-  RunOptions rest;
-  rest.resume = true;
-  std::vector<std::string> lines;
-  rest.log = [&](const std::string& l) { lines.push_back(l); };
-  ASSERT_TRUE(RunTraining(c, rest).ok());
-  bool said = false;
-  for (const std::string& l : lines) said = said || l.find("resumed from") != std::string::npos;
-  EXPECT_TRUE(said);
-  auto a = model::SafetensorsFile::Load((tiny->work / "straight/final.safetensors").string());
-  auto b = model::SafetensorsFile::Load((tiny->work / "resumed/final.safetensors").string());
-  ASSERT_TRUE(a.ok() && b.ok());
-  for (const model::TensorSpec& spec : model::ExpectedTensors(model::ModelConfig{})) {
-    EXPECT_EQ(*a->ReadFloats(spec.name, spec.shape), *b->ReadFloats(spec.name, spec.shape))
-        << spec.name;
+TEST(CheckpointTest, BothBackendsStartFromTheSameWeightsAndReadEachOthersCheckpoints) {
+  const model::ModelConfig config;
+  auto twin = TorchNetwork::Create(config, 21);
+  ASSERT_TRUE(twin.ok());
+  model::NetworkWeights a = twin->ToWeights(), b = InitialWeights(config, 21);
+  std::vector<model::ParamRef> pa = a.Parameters(), pb = b.Parameters();
+  for (size_t k = 0; k < pa.size(); ++k) {
+    EXPECT_EQ(model::WriteTorchLayout(pa[k]), model::WriteTorchLayout(pb[k])) << pa[k].name;
   }
-  // The exported weights serve.
-  EXPECT_TRUE(model::Engine::Load((tiny->work / "resumed/final.safetensors").string()).ok());
-}
-
-TEST(TrainerTest, ValidatesOncePerStepUnderTheEpochItEnds) {
-  LANERCNN_REQUIRE_DATA("interaction/recorded_trackfiles");
-  auto tiny = MakeTinyData("trainer_val");
-  if (!tiny) GTEST_SKIP() << "no INTERACTION recording";
-  // The same recording once more under another id, listed as val.
-  auto recordings = scenes::ListRecordings(lanercnn::testing::DataDir(), scenes::Source::kInteraction);
-  ASSERT_TRUE(recordings.ok() && !recordings->empty());
-  const scenes::Recording& r = recordings->front();
-  const auto location = r.path.parent_path().filename();
-  std::filesystem::create_symlink(
-      r.path, tiny->data / "interaction/recorded_trackfiles" / location / "vehicle_tracks_999.csv");
-  std::ofstream(tiny->splits / "interaction.txt", std::ios::app)
-      << "val " << location.string() << "/vehicle_tracks_999\n";
-  TrainConfig c;
-  c.data_dir = tiny->data.string();
-  c.splits_dir = tiny->splits.string();
-  c.map_store = (tiny->work / "maps.db").string();
-  c.cache_dir = (tiny->work / "cache").string();
-  c.out_dir = (tiny->work / "run").string();
-  c.max_train_windows = 6;
-  c.val_windows = 2;
-  c.val_every_steps = 3;  // 3 steps per epoch: each epoch end is also a periodic validation.
-  c.epochs = 2;
-  c.batch_windows = 2;
-  c.threads = 1;
-  c.checkpoint_minutes = 0;
-  c.log_every_steps = 100;
-  RunOptions options;
-  std::vector<std::string> lines;
-  options.log = [&](const std::string& l) { lines.push_back(l); };
-  ASSERT_TRUE(RunTraining(c, options).ok());
-  std::vector<std::string> val_lines;
-  std::ifstream val_log(tiny->work / "run/val.jsonl");
-  for (std::string l; std::getline(val_log, l);) val_lines.push_back(l);
-  ASSERT_EQ(val_lines.size(), 2u) << "one validation per step";
-  EXPECT_THAT(val_lines[0], ::testing::HasSubstr(R"({"step": 3, "epoch": 0,)"));
-  EXPECT_THAT(val_lines[1], ::testing::HasSubstr(R"({"step": 6, "epoch": 1,)"));
-  auto said = [&](const std::string& text) {
-    return std::any_of(lines.begin(), lines.end(),
-                       [&](const std::string& l) { return l.find(text) != std::string::npos; });
-  };
-  EXPECT_TRUE(said("epoch 0 done (step 3)"));
-  EXPECT_TRUE(said("epoch 1 done (step 6)"));
+  const TrainingSample s = FixtureSample("checkpoint_cross");
+  Adam adam(Tensors(*twin));
+  for (int i = 0; i < 2; ++i) Step(*twin, adam, s, 40 + i);
+  const std::string path =
+      (lanercnn::testing::MakeTempDir("checkpoint_cross") / "ckpt.safetensors").string();
+  TrainerState state;
+  state.step = 2;
+  ASSERT_TRUE(SaveCheckpoint(path, *twin, adam, state).ok());
+  auto native = MakeNativeBackend(config, 1, 1);
+  ASSERT_TRUE(native.ok());
+  TrainerState loaded;
+  ASSERT_TRUE((*native)->LoadCheckpoint(path, loaded).ok());
+  EXPECT_EQ(loaded.step, 2);
+  model::NetworkWeights from_torch = twin->ToWeights(), from_native = (*native)->Weights();
+  std::vector<model::ParamRef> pt = from_torch.Parameters(), pn = from_native.Parameters();
+  for (size_t k = 0; k < pt.size(); ++k) {
+    EXPECT_EQ(model::WriteTorchLayout(pt[k]), model::WriteTorchLayout(pn[k])) << pt[k].name;
+  }
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 
 #include "absl/strings/str_format.h"
 #include "lanercnn/model/safetensors.h"
+#include "lanercnn/train/initial_weights.h"
 
 namespace lanercnn::train {
 namespace {
@@ -263,36 +264,12 @@ absl::StatusOr<TorchNetwork> TorchNetwork::Create(const model::ModelConfig& conf
                                                   uint64_t seed) {
   auto impl = std::make_unique<Impl>();
   impl->config = config;
-  model::NetworkWeights layout = model::NetworkWeights::Allocate(config);
-  const std::vector<model::ParamRef> refs = layout.Parameters();
-  // fan_in of each weight, for its bias.
-  std::map<std::string, int64_t> fan_in;
-  for (const model::ParamRef& p : refs) {
-    if (p.layout == model::ParamLayout::kLinear) fan_in[p.name] = p.torch_shape[1];
-    if (p.layout == model::ParamLayout::kConv1d) fan_in[p.name] = p.torch_shape[1] * p.torch_shape[2];
-  }
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<float> unit(-1.f, 1.f);
+  // The native backend's initial weights, so a seed starts both from the same point.
+  model::NetworkWeights initial = InitialWeights(config, seed);
+  const std::vector<model::ParamRef> refs = initial.Parameters();
   auto r = Guard("TorchNetwork::Create", [&] {
     for (const model::ParamRef& p : refs) {
-      int64_t count = 1;
-      for (int64_t d : p.torch_shape) count *= d;
-      std::vector<float> v(static_cast<size_t>(count), 0.f);
-      float bound = 0.f;
-      if (p.layout != model::ParamLayout::kVector) {
-        bound = 1.f / std::sqrt(static_cast<float>(fan_in[p.name]));
-      } else {
-        const std::string stem = p.name.substr(0, p.name.rfind('.'));
-        const auto w = fan_in.find(stem + ".weight");
-        if (w != fan_in.end()) {
-          bound = 1.f / std::sqrt(static_cast<float>(w->second));  // A linear / conv bias.
-        } else if (p.name.ends_with(".weight")) {
-          std::fill(v.begin(), v.end(), 1.f);  // LayerNorm gain.
-        }
-      }
-      if (bound > 0.f) {
-        for (float& x : v) x = bound * unit(rng);
-      }
+      std::vector<float> v = model::WriteTorchLayout(p);
       Tensor t = torch::from_blob(v.data(), p.torch_shape, torch::kFloat32).clone();
       t.set_requires_grad(true);
       impl->params.push_back({p.name, t});

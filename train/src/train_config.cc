@@ -74,6 +74,7 @@ absl::StatusOr<TrainConfig> TrainConfig::FromJson(std::string_view text) {
       {"lr_decay_factor", Real(c.lr_decay_factor, "lr_decay_factor", 0.0, 1.0)},
       {"grad_clip_norm", Real(c.grad_clip_norm, "grad_clip_norm", 0.0, 1e9)},
       {"threads", Int(c.threads, "threads", 1, 256)},
+      {"backend", Text(c.backend, "backend")},
       {"out_dir", Text(c.out_dir, "out_dir")},
       {"checkpoint_minutes", Real(c.checkpoint_minutes, "checkpoint_minutes", 0.0, 1e6)},
       {"val_every_steps", Int(c.val_every_steps, "val_every_steps", 0, int64_t{1} << 40)},
@@ -118,6 +119,10 @@ absl::StatusOr<TrainConfig> TrainConfig::FromJson(std::string_view text) {
     if (absl::Status s = it->second(value); !s.ok()) return s;
   }
   if (c.sources.empty()) return absl::InvalidArgumentError("train config: \"sources\" is empty");
+  if (c.backend != "native" && c.backend != "torch") {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "train config: \"backend\" = \"%s\": must be \"native\" or \"torch\"", c.backend));
+  }
   return c;
 }
 
@@ -141,6 +146,7 @@ std::string TrainConfig::ToJson() const {
       {"lr_decay_factor", lr_decay_factor},
       {"grad_clip_norm", grad_clip_norm},
       {"threads", threads},
+      {"backend", backend},
       {"out_dir", out_dir},
       {"checkpoint_minutes", checkpoint_minutes},
       {"val_every_steps", val_every_steps},

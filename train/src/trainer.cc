@@ -10,14 +10,11 @@
 #include <numeric>
 #include <random>
 
-#include <torch/torch.h>
+#include <omp.h>
 
 #include "absl/strings/str_format.h"
-#include "lanercnn/train/adam.h"
-#include "lanercnn/train/checkpoint.h"
 #include "lanercnn/train/dataset.h"
-#include "lanercnn/train/objective.h"
-#include "lanercnn/train/torch_network.h"
+#include "lanercnn/train/native_backend.h"
 #include "lanercnn/train/validation.h"
 
 namespace lanercnn::train {
@@ -54,10 +51,10 @@ struct Meter {
   double total = 0, cls = 0, reg = 0, refine = 0;
   int64_t steps = 0, windows = 0, actors = 0, nodes = 0;
   Clock::time_point since = Clock::now();
-  void Add(const LossTerms& t, int64_t batch_windows) {
-    total += t.total.item<double>();
-    cls += t.cls, reg += t.reg, refine += t.refine;
-    ++steps, windows += batch_windows, actors += t.positives, nodes += t.nodes;
+  void Add(const StepStats& t, int64_t batch_windows) {
+    total += t.loss.total;
+    cls += t.loss.cls, reg += t.loss.reg, refine += t.loss.refine;
+    ++steps, windows += batch_windows, actors += t.counts.positives, nodes += t.nodes;
   }
 };
 
@@ -103,32 +100,21 @@ absl::StatusOr<DatasetSpec> ValSetSpec(const TrainConfig& c) {
   return spec;
 }
 
-std::string ConfigureThreads(int threads) {
-  torch::set_num_threads(threads);
-  // Inter-op threads can be set once per process, before any parallel work.
-  static std::once_flag interop_once;
-  std::call_once(interop_once, [] {
-    try {
-      at::set_num_interop_threads(1);
-    } catch (const c10::Error&) {
-      // Parallel work already started (e.g. a test ran first): keep the default.
-    }
-  });
-  std::string blas = "unknown";
-  std::ifstream maps("/proc/self/maps");
-  for (std::string line; std::getline(maps, line);) {
-    const auto at = line.find('/');
-    if (at != std::string::npos && line.find("libblas.so") != std::string::npos) {
-      blas = line.substr(at);
-      break;
-    }
+absl::StatusOr<std::unique_ptr<TrainingBackend>> MakeBackend(const TrainConfig& config,
+                                                             const BackendFactory& torch_backend) {
+  if (config.backend == "native") {
+    return MakeNativeBackend(config.model, config.seed, config.threads);
   }
-  std::string out = absl::StrFormat("libtorch %d threads; BLAS: %s", torch::get_num_threads(), blas);
-  if (blas.find("openblas") == std::string::npos) {
-    out += " -- WARNING: not OpenBLAS; libtorch's fallback BLAS is ~20x slower "
-           "(apt-get install libopenblas0-openmp, scripts/install-deps.sh --trainer)";
+  if (config.backend == "torch") {
+    if (!torch_backend) {
+      return absl::FailedPreconditionError(
+          "backend \"torch\" is not in this build (configure with -DLANERCNN_BUILD_TRAINER=ON); "
+          "\"native\" needs no tensor library");
+    }
+    return torch_backend(config.model, config.seed, config.threads);
   }
-  return out;
+  return absl::InvalidArgumentError(
+      absl::StrFormat("unknown backend \"%s\" (native or torch)", config.backend));
 }
 
 absl::Status RunTraining(const TrainConfig& config, const RunOptions& options) {
@@ -136,7 +122,12 @@ absl::Status RunTraining(const TrainConfig& config, const RunOptions& options) {
   auto log = [&](const std::string& line) {
     if (options.log) options.log(line);
   };
-  log(ConfigureThreads(config.threads));
+  auto backend = MakeBackend(config, options.torch_backend);
+  if (!backend.ok()) return backend.status();
+  TrainingBackend& net = **backend;
+  log(net.Describe());
+  // The engine's own loops during validation (the step sets its workers' own).
+  omp_set_num_threads(config.threads);
   auto train_spec = TrainSetSpec(config);
   if (!train_spec.ok()) return train_spec.status();
   std::error_code ec;
@@ -165,29 +156,27 @@ absl::Status RunTraining(const TrainConfig& config, const RunOptions& options) {
   log(absl::StrFormat("data ready in %.0f s",
                       std::chrono::duration<double>(Clock::now() - prep_start).count()));
 
-  auto network = TorchNetwork::Create(config.model, config.seed);
-  if (!network.ok()) return network.status();
   if (!config.init_weights.empty()) {
     auto w = model::NetworkWeights::Load(config.init_weights);
     if (!w.ok()) return w.status();
-    if (absl::Status s = network->LoadWeights(*w); !s.ok()) return s;
+    if (absl::Status s = net.SetWeights(*w); !s.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("init_weights %s: %s", config.init_weights, s.message()));
+    }
     log("initial weights from " + config.init_weights);
   }
-  std::vector<torch::Tensor> params;
-  for (const NamedTensor& p : network->parameters()) params.push_back(p.tensor);
-  Adam adam(params);
   TrainerState state;
   const std::filesystem::path out_dir(config.out_dir);
   const std::string checkpoint = (out_dir / "checkpoint.safetensors").string();
   if (options.resume && std::filesystem::exists(checkpoint)) {
-    if (absl::Status s = LoadCheckpoint(checkpoint, *network, adam, state); !s.ok()) return s;
+    if (absl::Status s = net.LoadCheckpoint(checkpoint, state); !s.ok()) return s;
     log(absl::StrFormat("resumed from %s: step %d, epoch %d, position %d, best minFDE6 %.3f",
                         checkpoint, state.step, state.epoch, state.position, state.best_val));
   } else if (std::filesystem::exists(checkpoint) && !options.resume) {
     log("note: " + checkpoint + " exists and will be overwritten (use --resume to continue it)");
   }
   log(absl::StrFormat("network: %d parameters; %d epochs of %d samples, batch %d windows",
-                      network->NumParameters(), config.epochs, train->size(),
+                      net.NumParameters(), config.epochs, train->size(),
                       config.batch_windows));
 
   const size_t n = train->size();
@@ -204,13 +193,13 @@ absl::Status RunTraining(const TrainConfig& config, const RunOptions& options) {
     state.train_seconds =
         seconds_before + std::chrono::duration<double>(Clock::now() - session_start).count();
     last_checkpoint = Clock::now();
-    return SaveCheckpoint(checkpoint, *network, adam, state);
+    return net.SaveCheckpoint(checkpoint, state);
   };
   int64_t last_validated_step = -1;
   auto validate = [&]() -> absl::Status {
     if (!val || last_validated_step == state.step) return absl::OkStatus();
     last_validated_step = state.step;
-    const model::NetworkWeights weights = network->ToWeights();
+    const model::NetworkWeights weights = net.Weights();
     auto m = Validate(weights, *val);
     if (!m.ok()) return m.status();
     const bool best = m->min_fde6 < state.best_val;
@@ -254,30 +243,28 @@ absl::Status RunTraining(const TrainConfig& config, const RunOptions& options) {
       }
       std::vector<const TrainingSample*> ptrs;
       for (const TrainingSample& s : samples) ptrs.push_back(&s);
-      auto terms = ComputeLoss(*network, ptrs, config.loss, Mix(config.seed, state.step));
-      if (!terms.ok()) return terms.status();
+      StepOptions step;
+      step.loss = config.loss;
+      step.seed = Mix(config.seed, state.step);
+      step.learning_rate = lr;
+      step.grad_clip_norm = config.grad_clip_norm;
+      auto stats = net.Step(ptrs, step);
+      if (!stats.ok()) {
+        return absl::Status(stats.status().code(),
+                            absl::StrFormat("step %d: %s", state.step, stats.status().message()));
+      }
       // A non-finite loss skips the update (the batch is logged); many in a
       // row mean the run has diverged.
-      const bool finite = std::isfinite(terms->total.item<double>());
-      if (!finite) {
+      if (!stats->updated) {
         log(absl::StrFormat("step %d: non-finite loss (cls %g reg %g refine %g), update skipped",
-                            state.step, terms->cls, terms->reg, terms->refine));
+                            state.step, stats->loss.cls, stats->loss.reg, stats->loss.refine));
         if (++nonfinite_in_a_row >= 20) {
           return absl::InternalError("20 non-finite losses in a row: diverged; last checkpoint kept");
         }
       } else {
         nonfinite_in_a_row = 0;
-        try {
-          adam.ZeroGrad();
-          terms->total.backward();
-          if (config.grad_clip_norm > 0) adam.ClipGradNorm(config.grad_clip_norm);
-          adam.Step(lr);
-        } catch (const c10::Error& e) {
-          return absl::InternalError(
-              absl::StrFormat("step %d: libtorch: %s", state.step, e.what_without_backtrace()));
-        }
-        meter.Add(*terms, static_cast<int64_t>(end - begin));
-        session_meter.Add(*terms, static_cast<int64_t>(end - begin));
+        meter.Add(*stats, static_cast<int64_t>(end - begin));
+        session_meter.Add(*stats, static_cast<int64_t>(end - begin));
       }
       ++state.step;
       state.position = static_cast<int64_t>(end);
@@ -327,7 +314,13 @@ absl::Status RunTraining(const TrainConfig& config, const RunOptions& options) {
                             std::max<int64_t>(session_meter.windows, 1)));
   }
   if (absl::Status s = save(); !s.ok()) return s;
-  if (absl::Status s = network->Export((out_dir / "final.safetensors").string()); !s.ok()) return s;
+  {
+    model::SafetensorsWriter writer;
+    model::NetworkWeights final_weights = net.Weights();
+    if (absl::Status s = final_weights.AddTo(writer); !s.ok()) return s;
+    writer.SetMetadata(kTrainerStateKey, state.ToJson());
+    if (absl::Status s = writer.Write((out_dir / "final.safetensors").string()); !s.ok()) return s;
+  }
   log(absl::StrFormat("%s at step %d (epoch %d, position %d); checkpoint %s, final weights %s",
                       stopped ? "stopped" : "finished", state.step, state.epoch, state.position,
                       checkpoint, (out_dir / "final.safetensors").string()));

@@ -1,4 +1,5 @@
-// lanercnn-train: trains LaneRCNN with the libtorch twin (docs/training.md).
+// lanercnn-train: trains LaneRCNN (docs/training.md) on the engine's own
+// kernels, or on the libtorch twin in builds that have it (config "backend").
 //
 //   lanercnn-train run --config FILE [--resume] [--max-steps N]
 //   lanercnn-train prepare --config FILE          (fill the sample cache only)
@@ -7,6 +8,7 @@
 //
 // Progress goes to stderr and is appended to <out_dir>/train.log.
 #include <malloc.h>
+#include <omp.h>
 #include <unistd.h>
 
 #include <csignal>
@@ -21,11 +23,13 @@
 #include "CLI/CLI.hpp"
 #include "absl/strings/str_format.h"
 #include "lanercnn/model/network.h"
-#include "lanercnn/train/checkpoint.h"
 #include "lanercnn/train/dataset.h"
 #include "lanercnn/train/train_config.h"
 #include "lanercnn/train/trainer.h"
 #include "lanercnn/train/validation.h"
+#ifdef LANERCNN_HAVE_TORCH_BACKEND
+#include "lanercnn/train/torch_backend.h"
+#endif
 
 namespace {
 
@@ -67,10 +71,11 @@ void OnSignal(int) { train::RequestStop(); }
 }  // namespace
 
 int main(int argc, char** argv) {
-  // Idle OpenMP threads must sleep, not spin: libtorch, OpenBLAS and Eigen
-  // each run OpenMP regions, and on 2 shared cores a spinning waiter steals
-  // the core the working thread needs (measured: 2-6x slower). libgomp reads
-  // the policy once at start-up, so set it and start again.
+  // Idle OpenMP threads must sleep, not spin: the engine (and libtorch and
+  // OpenBLAS, with the torch backend) run OpenMP regions, and on 2 shared
+  // cores a spinning waiter steals the core the working thread needs
+  // (measured: 2-6x slower). libgomp reads the policy once at start-up, so
+  // set it and start again.
   if (std::getenv("OMP_WAIT_POLICY") == nullptr) {
     setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
     execv("/proc/self/exe", argv);  // Only returns on failure: carry on as we are.
@@ -80,7 +85,7 @@ int main(int argc, char** argv) {
   // them in cost ~15% of a step.
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
-  CLI::App app{"lanercnn-train: train LaneRCNN (libtorch twin of the Eigen engine)"};
+  CLI::App app{"lanercnn-train: train LaneRCNN on the engine's own kernels"};
   app.require_subcommand(1);
   std::string config_path, weights, checkpoint, out;
   bool resume = false;
@@ -144,6 +149,9 @@ int main(int argc, char** argv) {
     options.resume = resume;
     options.max_steps = max_steps;
     options.log = log;
+#ifdef LANERCNN_HAVE_TORCH_BACKEND
+    options.torch_backend = train::MakeTorchBackend;
+#endif
     if (auto s = train::RunTraining(*config, options); !s.ok()) {
       log("error: " + s.ToString());
       return 1;
@@ -152,7 +160,7 @@ int main(int argc, char** argv) {
   }
 
   // prepare / validate: build (or open) the cached sets.
-  log(train::ConfigureThreads(config->threads));
+  omp_set_num_threads(config->threads);
   auto spec = train::TrainSetSpec(*config);
   if (!spec.ok()) return Fail(spec.status());
   auto val_spec = train::ValSetSpec(*config);

@@ -83,19 +83,28 @@ struct NetworkWeightsT {
   static NetworkWeightsT Random(const ModelConfig& config, uint32_t seed);
   // The config from the file's metadata, then every tensor, checked by
   // CheckTensors against ExpectedTensors(config) first. The files hold F32.
-  static absl::StatusOr<NetworkWeightsT> FromSafetensors(
-      const SafetensorsFile& file) requires std::same_as<T, float>;
-  static absl::StatusOr<NetworkWeightsT> Load(
-      const std::string& path) requires std::same_as<T, float>;
+  // Float weights only (specialised below).
+  static absl::StatusOr<NetworkWeightsT> FromSafetensors(const SafetensorsFile& file);
+  static absl::StatusOr<NetworkWeightsT> Load(const std::string& path);
 
   // Every tensor with its name, in ExpectedTensors order. The refs point into
   // this object: do not move it while holding them.
   std::vector<ParamRefT<T>> Parameters();
   int64_t NumParameters();
   // Adds every tensor (F32, PyTorch layout) and the config to `writer`.
-  absl::Status AddTo(SafetensorsWriter& writer) requires std::same_as<T, float>;
+  // Float weights only (specialised below).
+  absl::Status AddTo(SafetensorsWriter& writer);
 };
 using NetworkWeights = NetworkWeightsT<float>;
+
+// Checkpoints hold F32, so only float weights load and save; the members have
+// no generic definition and a double instantiation does not get them.
+template <>
+absl::StatusOr<NetworkWeights> NetworkWeights::FromSafetensors(const SafetensorsFile& file);
+template <>
+absl::StatusOr<NetworkWeights> NetworkWeights::Load(const std::string& path);
+template <>
+absl::Status NetworkWeights::AddTo(SafetensorsWriter& writer);
 
 // Gradient holder for training: the shapes of `like`, every tensor zero
 // (LayerNorm gains too); its Parameters() list the gradients in the order and

@@ -14,9 +14,9 @@
 //    Engine::Load reads; LoadWeights is the inverse (fine-tuning, parity).
 //  * Errors are absl::Status: c10::Error thrown by libtorch is caught at this
 //    boundary and returned as Internal.
-// Initialisation follows PyTorch's defaults (nn.Linear / nn.Conv1d: uniform in
-// ±1/sqrt(fan_in) for weights and biases; LayerNorm: gain 1, bias 0), drawn
-// from a seeded std::mt19937_64 so a seed gives the same network anywhere.
+// Initialisation is InitialWeights(config, seed) (PyTorch's defaults, drawn
+// from a seeded generator), the native backend's, so a seed gives the same
+// network anywhere.
 // Not thread-safe for concurrent training; Forward itself only reads.
 #ifndef LANERCNN_TRAIN_TORCH_NETWORK_H_
 #define LANERCNN_TRAIN_TORCH_NETWORK_H_

@@ -43,6 +43,9 @@ struct TrainConfig {
   double grad_clip_norm = 0.0;          // 0: no clipping.
   LossOptions loss;
   int threads = 2;
+  // "native": the engine's own kernels (native_backend.h); "torch": the
+  // libtorch twin (only in builds with -DLANERCNN_BUILD_TRAINER=ON).
+  std::string backend = "native";
 
   // Output.
   std::string out_dir = "out/train/run";  // checkpoint.safetensors, best.safetensors, log.

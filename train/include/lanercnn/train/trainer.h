@@ -1,12 +1,14 @@
-// The training loop: samples -> objective -> Adam, with periodic validation,
-// checkpoints, resume and export.
+// The training loop: samples -> a backend's step (backend.h: the loss, its
+// gradient and Adam) -> periodic validation, checkpoints, resume and export.
+// The backend is config.backend: "native" always, "torch" when the caller
+// passes RunOptions::torch_backend (builds with -DLANERCNN_BUILD_TRAINER=ON).
 //
 // Promises:
 //  * Repeatable: the data order of epoch e is a permutation drawn from
 //    (seed, e); the OHEM draw of step s from (seed, s); the initial weights
 //    from seed. Two runs with the same config, data and thread count take the
 //    same steps; a resumed run continues exactly as the uninterrupted one.
-//  * Checkpoints (checkpoint.h) at <out_dir>/checkpoint.safetensors every
+//  * Checkpoints (backend.h's format) at <out_dir>/checkpoint.safetensors every
 //    checkpoint_minutes, at every epoch end and when the run stops; each
 //    replaces the previous one atomically.
 //  * Validation (validation.h) every val_every_steps steps and at every epoch
@@ -26,6 +28,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "lanercnn/train/backend.h"
 #include "lanercnn/train/dataset.h"
 #include "lanercnn/train/train_config.h"
 
@@ -35,7 +38,12 @@ struct RunOptions {
   bool resume = false;        // Continue from <out_dir>/checkpoint.safetensors when present.
   int64_t max_steps = 0;      // Stop (with a checkpoint) after this many steps in total; 0: none.
   std::function<void(const std::string&)> log;  // One line per call.
+  BackendFactory torch_backend;  // Empty: a "torch" config is FailedPrecondition.
 };
+
+// config.backend's backend, seeded with config.seed, on config.threads.
+absl::StatusOr<std::unique_ptr<TrainingBackend>> MakeBackend(const TrainConfig& config,
+                                                             const BackendFactory& torch_backend);
 
 absl::Status RunTraining(const TrainConfig& config, const RunOptions& options);
 
@@ -49,10 +57,6 @@ void RequestStop();
 // tree. InvalidArgument for an unknown source name.
 absl::StatusOr<DatasetSpec> TrainSetSpec(const TrainConfig& config);
 absl::StatusOr<DatasetSpec> ValSetSpec(const TrainConfig& config);
-
-// Sets libtorch (intra-op) and OpenMP threads, and reports the BLAS library
-// libtorch's libblas.so.3 resolves to; a warning line when it is not OpenBLAS.
-std::string ConfigureThreads(int threads);
 
 }  // namespace lanercnn::train
 
