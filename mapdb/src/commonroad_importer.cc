@@ -86,7 +86,8 @@ constexpr int kTurnStraightBit = 4;
 double HeadingChangeDeg(const Polyline& line) {
   const double length = PolylineLength(line);
   if (line.size() < 2 || length <= 0.0) return 0.0;
-  const int chords = std::clamp(static_cast<int>(std::ceil(length)), 4, 400);
+  // Clamped as a double: a huge length would not fit an int.
+  const int chords = static_cast<int>(std::clamp(std::ceil(length), 4.0, 400.0));
   const double step = length / chords;
   std::vector<Point2> samples;
   samples.reserve(chords + 1);

@@ -683,7 +683,10 @@ void Importer::BuildSuccessors() {
   auto key = [](int64_t cx, int64_t cy) {
     return (static_cast<uint64_t>(cx) << 32) ^ static_cast<uint32_t>(cy);
   };
-  auto cell = [](double v) { return static_cast<int64_t>(std::floor(v / kCell)); };
+  // Clamped before the cast: a coordinate far outside any map would not fit.
+  auto cell = [](double v) {
+    return static_cast<int64_t>(std::floor(std::clamp(v / kCell, -1e15, 1e15)));
+  };
   std::unordered_map<uint64_t, std::vector<int32_t>> starts;
   for (size_t i = 0; i < records_.size(); ++i) {
     const Point2& p = records_[i].left.points.front();

@@ -18,6 +18,15 @@ namespace lanercnn::model {
 
 // One row of LayerNormRows. The output is formed by the same expression
 // whether or not a tape records, so a recorded forward gives the serving bits.
+// into += the column sums of x. Eigen's column reduction of a matrix without
+// rows offsets its null data pointer (undefined behaviour), so an empty x
+// adds nothing without being reduced.
+template <typename Derived, typename Vector>
+void AddColumnSums(const Eigen::DenseBase<Derived>& x, Vector& into) {
+  if (x.rows() == 0) return;
+  into += x.colwise().sum().transpose().matrix();
+}
+
 template <typename T, typename Row>
 void LayerNormRow(Row&& row, const LayerNormWeightsT<T>& w, LayerNormTape<T>* tape,
                   Eigen::Index tape_row) {

@@ -81,8 +81,8 @@ void LayerNormBackward(const LayerNormWeightsT<T>& w, const LayerNormTape<T>& ta
                        RowMatrixT<T>& grad, LayerNormWeightsT<T>& grad_w) {
   // Column sums over every row in one sequential pass: a fixed order, and
   // cheap beside the GEMMs around every LayerNorm.
-  grad_w.gamma += (grad.array() * tape.normalized.array()).colwise().sum().transpose().matrix();
-  grad_w.beta += grad.colwise().sum().transpose();
+  AddColumnSums(grad.array() * tape.normalized.array(), grad_w.gamma);
+  AddColumnSums(grad, grad_w.beta);
   const auto cols = static_cast<T>(grad.cols());
   ForEachRowChunk(grad.rows(), 4 * kRowChunk, [&](int64_t begin, int64_t end) {
     for (Eigen::Index r = begin; r < end; ++r) {

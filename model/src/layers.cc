@@ -63,7 +63,7 @@ template <typename T>
 RowMatrixT<T> LinearBackward(const LinearT<T>& l, const RowMatrixT<T>& x,
                              const RowMatrixT<T>& grad_y, LinearT<T>& grad) {
   AddTransposedProduct<T>(x, grad_y, grad.weight);
-  if (l.bias.size() > 0) grad.bias += grad_y.colwise().sum().transpose();
+  if (l.bias.size() > 0) AddColumnSums(grad_y, grad.bias);
   return TimesTransposed(grad_y, l.weight);
 }
 
@@ -203,7 +203,7 @@ RowMatrixT<T> LanePoolBackward(const LanePoolWeightsT<T>& w, const PoolPairs& pa
   ReluBackwardInPlace(tape.hidden, grad_h);
   LayerNormBackward(w.a.norm, tape.norm, grad_h, grad.a.norm);
   // h = pose W1[C:] + projected[source] + b1, projected = sources W1[:C].
-  grad.a.fc1.bias += grad_h.colwise().sum().transpose();
+  AddColumnSums(grad_h, grad.a.fc1.bias);
   const RowMatrixT<T> pose = pairs.pose.template cast<T>();
   RowMatrixT<T> grad_pose_rows = RowMatrixT<T>::Zero(kPoseDim, c);
   AddTransposedProduct<T>(pose, grad_h, grad_pose_rows);
@@ -280,7 +280,7 @@ RowMatrixT<T> Conv1dBackward(const Conv1dLayerT<T>& layer, const Conv1dTape<T>& 
   ReluBackwardInPlace(tape.output, grad_y);
   LayerNormBackward(layer.norm, tape.norm, grad_y, grad.norm);
   AddTransposedProduct<T>(tape.columns, grad_y, grad.weight);
-  grad.bias += grad_y.colwise().sum().transpose();
+  AddColumnSums(grad_y, grad.bias);
   const RowMatrixT<T> grad_columns = TimesTransposed(grad_y, layer.weight);
   // col2im, the im2col's loops with the copy turned around.
   RowMatrixT<T> grad_x = RowMatrixT<T>::Zero(static_cast<Eigen::Index>(items) * length, c);

@@ -510,7 +510,7 @@ absl::Status NetworkBackward(const NetworkWeightsT<T>& w, const SceneInput& in,
   RowMatrixT<T> widened;
   AddTransposedProduct<T>(InScalar<T>(in.node_features, widened), grad_hidden,
                           grad.input_fc1.weight);
-  grad.input_fc1.bias += grad_hidden.colwise().sum().transpose();
+  AddColumnSums(grad_hidden, grad.input_fc1.bias);
   return absl::OkStatus();
 }
 

@@ -116,7 +116,10 @@ PoolPairs BuildPoolPairs(std::span<const PoolVector> targets, std::span<const Po
   pairs.num_targets = static_cast<int32_t>(targets.size());
   // A uniform grid of cell = radius: a neighbour lies in the 3 x 3 cells around.
   const double cell = radius + 1e-4;
-  auto cell_of = [cell](double v) { return static_cast<int64_t>(std::floor(v / cell)); };
+  // Clamped before the cast: a coordinate far outside any map would not fit.
+  auto cell_of = [cell](double v) {
+    return static_cast<int64_t>(std::floor(std::clamp(v / cell, -1e15, 1e15)));
+  };
   auto key = [](int64_t ix, int64_t iy) { return (ix << 32) ^ (iy & 0xffffffffLL); };
   std::unordered_map<int64_t, std::vector<int32_t>> grid;
   for (size_t s = 0; s < sources.size(); ++s) {

@@ -255,6 +255,17 @@ TEST(CommonRoadImporter, NanCoordinateNamesLaneletAndPoint) {
               StartsWith("nan_coordinate_2020a.xml:88: lanelet 2: rightBound point 1: x 'NaN'"));
 }
 
+TEST(CommonRoadImporter, AHugeCoordinateIsNotCastOutOfRange) {
+  // Found by fuzz_map_commonroad_xml: one bound point at y = -1.1e18 made the
+  // turn classifier cast a 5.6e17 m length to int (undefined; UBSan's
+  // float-cast-overflow stopped here in the sanitizer build). The lane is
+  // refused by its length instead, naming it.
+  auto g = ImportFixture("huge_coordinate_2018b.xml");
+  ASSERT_FALSE(g.ok());
+  EXPECT_EQ(g.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(Msg(g.status()), StartsWith("huge_coordinate_2018b.xml: lane 11: centerline is"));
+}
+
 TEST(CommonRoadImporter, EmptyFileIsAClearError) {
   auto g = ImportFixture("empty.xml");
   ASSERT_FALSE(g.ok());

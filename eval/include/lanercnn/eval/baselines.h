@@ -1,7 +1,7 @@
-// The baselines every LaneRCNN number is reported beside (DESIGN.md,
-// "Metrics"): constant velocity, constant turn rate and velocity (CTRV), and
-// lane following at constant speed along the most likely lane paths (the
-// Argoverse "NN+map" baseline). docs/evaluation.md ("Baselines") states each
+// The baselines every LaneRCNN number is reported beside: constant
+// velocity, constant turn rate and velocity (CTRV), and lane following at
+// constant speed along the most likely lane paths (the Argoverse "NN+map"
+// baseline). docs/evaluation.md ("Baselines") states each
 // model, its parameters and the numbers measured with them.
 //
 // Promises shared by all three: Predict reads only past steps (indices
