@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Soak test (issue 8): one lanercnn-server on loopback under
+# Soak test: one lanercnn-server on loopback under
 # `lanercnn-client bench` at concurrency 16 for a long run (default 600 s),
 # sampling the server's resident memory every 10 s. Passes when every call
 # answered OK (no error codes at all: the bench sets no deadlines of its own

@@ -305,7 +305,7 @@ absl::Status RunTraining(const TrainConfig& config, const RunOptions& options) {
   }
   {
     const double dt = std::chrono::duration<double>(Clock::now() - session_meter.since).count();
-    log(absl::StrFormat("this session: %d steps, %d windows, %d supervised actors in %.0f s: "
+    log(absl::StrFormat("this run: %d steps, %d windows, %d supervised actors in %.0f s: "
                         "%.2f windows/s, %.1f supervised actors/s, %.0f nodes/window",
                         session_meter.steps, session_meter.windows, session_meter.actors, dt,
                         session_meter.windows / std::max(dt, 1e-9),

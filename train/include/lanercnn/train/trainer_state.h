@@ -21,7 +21,7 @@ struct TrainerState {
   int64_t position = 0;      // Samples of that epoch already consumed.
   double best_val = std::numeric_limits<double>::infinity();  // Lower is better.
   int64_t best_step = -1;
-  double train_seconds = 0.0;  // Wall time spent training (all sessions).
+  double train_seconds = 0.0;  // Wall time spent training, over every resume.
   int64_t windows_seen = 0;
 
   std::string ToJson() const;
