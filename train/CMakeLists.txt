@@ -8,6 +8,7 @@ find_package(OpenMP REQUIRED)
 set(_train_dir ${CMAKE_CURRENT_SOURCE_DIR})
 add_library(lanercnn_train_core STATIC
   ${_train_dir}/src/dataset.cc
+  ${_train_dir}/src/epoch_order.cc
   ${_train_dir}/src/initial_weights.cc
   ${_train_dir}/src/labels.cc
   ${_train_dir}/src/loss.cc

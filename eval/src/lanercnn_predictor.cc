@@ -12,12 +12,11 @@ absl::StatusOr<std::vector<MultiModalPrediction>> LaneRcnnPredictor::Predict(
   if (context.store == nullptr) {
     return absl::FailedPreconditionError("lanercnn needs the map store");
   }
-  if (window.future_steps != engine_.config().future_steps ||
-      window.past_steps < engine_.config().past_steps) {
+  // A shorter past than the model's is fine: its oldest steps count as unobserved.
+  if (window.future_steps != engine_.config().future_steps || window.past_steps < 1) {
     return absl::InvalidArgumentError(absl::StrFormat(
-        "window %s has %d past / %d future steps; the model needs >= %d past and %d future",
-        window.id, window.past_steps, window.future_steps, engine_.config().past_steps,
-        engine_.config().future_steps));
+        "window %s has %d past / %d future steps; the model needs >= 1 past and %d future",
+        window.id, window.past_steps, window.future_steps, engine_.config().future_steps));
   }
   const std::vector<int32_t> targets(window.target_indices.begin(), window.target_indices.end());
   model::PredictOptions options;

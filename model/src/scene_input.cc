@@ -176,9 +176,14 @@ absl::StatusOr<SceneInput> EncodeScene(const mapdb::RegionGraph& region,
   using Clock = std::chrono::steady_clock;
   const auto start = Clock::now();
   double roi_seconds = 0.0;
-  if (config.past_steps > window.past_steps) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "the model needs %d past steps, the window has %d", config.past_steps, window.past_steps));
+  // A shorter past is a history whose oldest steps were not observed.
+  if (window.past_steps < config.past_steps) {
+    if (window.past_steps < 1) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("window %s has no present step (past_steps %d)", window.id, window.past_steps));
+    }
+    return EncodeScene(region, scenes::WithPastSteps(window, config.past_steps), tracks, config,
+                       timings);
   }
   SceneInput in;
   in.config = config;

@@ -42,13 +42,18 @@ TEST(LaneRcnnPredictorTest, ExplainsWhatItNeeds) {
   const scenes::Window window = lanercnn::testing::MovedScene({});
   EXPECT_EQ(predictor->Predict(window, {}).status().code(), absl::StatusCode::kFailedPrecondition);
   auto store = lanercnn::testing::StoreWithMovedMap({}, "lanercnn_predictor_short");
-  scenes::Window short_past = window;
-  short_past.past_steps = 10;
   PredictionContext context;
   context.store = store.get();
-  auto r = predictor->Predict(short_past, context);
+  // 1 s of history (the INTERACTION benchmark's) is forecast: the model's
+  // older steps count as unobserved.
+  auto short_past = predictor->Predict(scenes::WithPastSteps(window, 10), context);
+  ASSERT_TRUE(short_past.ok()) << short_past.status();
+  EXPECT_EQ(short_past->size(), window.target_indices.size());
+  scenes::Window long_future = window;
+  long_future.future_steps = 40;
+  auto r = predictor->Predict(long_future, context);
   EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_NE(r.status().message().find("needs >= 20 past"), std::string::npos) << r.status();
+  EXPECT_NE(r.status().message().find("30 future"), std::string::npos) << r.status();
   EXPECT_FALSE(MakeLaneRcnnPredictor("/nonexistent/weights.safetensors").ok());
 }
 

@@ -81,6 +81,24 @@ TEST(SceneInputTest, StacksRoisBlockDiagonally) {
   EXPECT_LT(in.global_nodes.size(), static_cast<size_t>(in.num_nodes())) << "the RoIs overlap";
 }
 
+TEST(SceneInputTest, AShorterPastEncodesAsItsOldestStepsUnobserved) {
+  const Encoded full = EncodeMoved({}, "scene_input_short_past");
+  const scenes::Window short_window = scenes::WithPastSteps(full.window, 8);
+  const std::vector<int32_t> tracks = {0, 1, 2, 3, 4};
+  const ModelConfig config;
+  auto from_short = EncodeScene(*full.region, short_window, tracks, config);
+  ASSERT_TRUE(from_short.ok()) << from_short.status();
+  auto from_padded =
+      EncodeScene(*full.region, scenes::WithPastSteps(short_window, config.past_steps), tracks, config);
+  ASSERT_TRUE(from_padded.ok()) << from_padded.status();
+  ASSERT_EQ(from_short->actors.size(), from_padded->actors.size());
+  EXPECT_EQ(MaxAbsDiff(from_short->node_features, from_padded->node_features), 0.f);
+  EXPECT_EQ(from_short->shortcut_valid, from_padded->shortcut_valid);
+  // 8 past steps give 7 displacements: the model's oldest pv - 7 are unobserved.
+  const int pv = config.past_vectors();
+  for (int d = 0; d < pv; ++d) EXPECT_EQ(from_short->shortcut_valid[d], d >= pv - 7 ? 1 : 0) << d;
+}
+
 TEST(SceneInputTest, PoolPairsMatchABruteForceSearch) {
   std::vector<PoolVector> targets, sources;
   for (int i = 0; i < 40; ++i) targets.push_back({0.37 * i - 5.0, std::sin(i) * 3.0, 0.1 * i, 1.0});

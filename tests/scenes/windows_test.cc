@@ -158,5 +158,32 @@ TEST(MakeWindowsTest, FocalOnlyAndConfigurablePast) {
   EXPECT_EQ(all[0].target_indices.size(), 3u) << "car, holey and walker";
 }
 
+TEST(WithPastStepsTest, PrependsUnobservedStepsAndKeepsThePresent) {
+  WindowOptions o;
+  o.past_steps = 10;
+  const Window w = MakeWindows(MakeScene(), o).front();
+  const Window longer = WithPastSteps(w, 20);
+  EXPECT_EQ(longer.past_steps, 20);
+  EXPECT_EQ(longer.future_steps, w.future_steps);
+  ASSERT_EQ(longer.tracks.size(), w.tracks.size());
+  for (size_t t = 0; t < w.tracks.size(); ++t) {
+    ASSERT_EQ(longer.tracks[t].steps.size(), 50u);
+    for (int i = 0; i < 10; ++i) EXPECT_FALSE(longer.tracks[t].steps[i].valid) << i;
+    EXPECT_EQ(longer.present(longer.tracks[t]).x, w.present(w.tracks[t]).x);
+    EXPECT_EQ(longer.tracks[t].steps.back().x, w.tracks[t].steps.back().x);
+  }
+  EXPECT_EQ(longer.target_indices, w.target_indices);
+}
+
+TEST(WithPastStepsTest, DropsTheOldestStepsWhenShorter) {
+  const Window w = MakeWindows(MakeScene(), {}).front();  // 20 past steps.
+  const Window shorter = WithPastSteps(w, 5);
+  EXPECT_EQ(shorter.past_steps, 5);
+  ASSERT_EQ(shorter.tracks[0].steps.size(), 35u);
+  EXPECT_EQ(shorter.tracks[0].steps[0].x, w.tracks[0].steps[15].x);
+  EXPECT_EQ(shorter.present(shorter.tracks[0]).x, w.present(w.tracks[0]).x);
+  EXPECT_EQ(WithPastSteps(shorter, 20).tracks[0].steps.size(), 50u);
+}
+
 }  // namespace
 }  // namespace lanercnn::scenes

@@ -139,9 +139,12 @@ absl::StatusOr<SampleSet> SampleSet::Prepare(const DatasetSpec& spec,
   }
 
   std::vector<std::pair<uint64_t, SampleRef>> ranked;
+  set.sources_ = spec.sources;
   for (size_t i = 0; i < recordings.size(); ++i) {
     auto shard = Shard::Open(paths[i], key);
     if (!shard.ok()) return shard.status();
+    const auto source = std::find(spec.sources.begin(), spec.sources.end(), recordings[i].source);
+    set.shard_source_.push_back(static_cast<int32_t>(source - spec.sources.begin()));
     set.bytes_ += shard->bytes();
     const auto s = static_cast<int32_t>(set.shards_.size());
     for (size_t k = 0; k < shard->size(); ++k) {

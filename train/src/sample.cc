@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "lanercnn/scenes/selection.h"
+#include "lanercnn/train/epoch_order.h"
 
 namespace lanercnn::train {
 namespace {
@@ -15,6 +16,26 @@ double PresentDistance(const scenes::Window& w, int32_t a, int32_t b) {
 }
 
 }  // namespace
+
+scenes::Window TruncateHistories(const scenes::Window& window, const SampleOptions& options) {
+  scenes::Window out = window;
+  const HistoryTruncation& t = options.truncation;
+  const int past = window.past_steps;
+  const int min_steps = std::clamp(t.min_steps, 1, std::max(past - 1, 1));
+  if (t.probability <= 0.0 || past <= min_steps) return out;
+  const uint64_t basis = scenes::StableHash(window.id, scenes::StableHash("truncation", options.seed + 1));
+  for (scenes::WindowTrack& track : out.tracks) {
+    // FNV's high bits barely move between ids that differ in the last byte:
+    // the draws come from a mixed copy.
+    const uint64_t h = scenes::StableHash(track.id, basis);
+    const double u = static_cast<double>(MixSeeds(h, 1) >> 11) * 0x1.0p-53;
+    if (u >= t.probability) continue;
+    const uint64_t h2 = MixSeeds(h, 2);
+    const int keep = min_steps + static_cast<int>(h2 % static_cast<uint64_t>(past - min_steps));
+    for (int i = 0; i < past - keep; ++i) track.steps[i] = scenes::GridState{};
+  }
+  return out;
+}
 
 ActorSelection SelectActors(const scenes::Window& window, const SampleOptions& options) {
   ActorSelection out;
@@ -43,19 +64,21 @@ ActorSelection SelectActors(const scenes::Window& window, const SampleOptions& o
 
 mapdb::Box2 SampleRegion(const scenes::Window& window, const SampleOptions& options,
                          const model::ModelConfig& config) {
-  const ActorSelection s = SelectActors(window, options);
-  return model::SceneRegion(window, s.context, config);
+  const scenes::Window truncated = TruncateHistories(window, options);
+  const ActorSelection s = SelectActors(truncated, options);
+  return model::SceneRegion(truncated, s.context, config);
 }
 
 absl::StatusOr<TrainingSample> BuildSample(const mapdb::RegionGraph& region,
                                            const scenes::Window& window,
                                            const model::ModelConfig& config,
                                            const SampleOptions& options) {
-  const ActorSelection selection = SelectActors(window, options);
-  auto input = model::EncodeScene(region, window, selection.context, config);
+  const scenes::Window truncated = TruncateHistories(window, options);
+  const ActorSelection selection = SelectActors(truncated, options);
+  auto input = model::EncodeScene(region, truncated, selection.context, config);
   if (!input.ok()) return input.status();
   TrainingSample sample;
-  sample.window = window;
+  sample.window = truncated;
   sample.input = *std::move(input);
   sample.stats.tracks = static_cast<int32_t>(window.tracks.size());
   sample.stats.context = static_cast<int32_t>(selection.context.size());
@@ -71,7 +94,7 @@ absl::StatusOr<TrainingSample> BuildSample(const mapdb::RegionGraph& region,
       ++sample.stats.unlabelled;
       continue;
     }
-    auto label = MakeActorLabel(sample.input, window, a, options.labels);
+    auto label = MakeActorLabel(sample.input, truncated, a, options.labels);
     if (!label.ok()) {
       ++sample.stats.unlabelled;
       continue;

@@ -393,6 +393,10 @@ uint64_t CacheKey(const model::ModelConfig& config, const scenes::WindowOptions&
        {samples.max_supervised_actors, samples.context_radius_m, samples.seed,
         samples.labels.negative_radius_m, samples.labels.max_positive_distance_m}},
   };
+  // Keys of caches written before truncation existed stay what they were.
+  if (samples.truncation.probability > 0.0) {
+    j["truncation"] = {samples.truncation.probability, samples.truncation.min_steps};
+  }
   return scenes::StableHash(j.dump());
 }
 

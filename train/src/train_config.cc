@@ -41,6 +41,13 @@ std::function<absl::Status(const Json&)> Real(double& dst, const std::string& ke
     return absl::OkStatus();
   };
 }
+std::function<absl::Status(const Json&)> Flag(bool& dst, const std::string& key) {
+  return [&dst, key](const Json& j) -> absl::Status {
+    if (!j.is_boolean()) return TypeError(key, "true or false");
+    dst = j.get<bool>();
+    return absl::OkStatus();
+  };
+}
 std::function<absl::Status(const Json&)> Text(std::string& dst, const std::string& key) {
   return [&dst, key](const Json& j) -> absl::Status {
     if (!j.is_string()) return TypeError(key, "a string");
@@ -67,6 +74,11 @@ absl::StatusOr<TrainConfig> TrainConfig::FromJson(std::string_view text) {
       {"val_windows", Int(c.val_windows, "val_windows", 0, int64_t{1} << 40)},
       {"max_supervised_actors", Int(c.max_supervised_actors, "max_supervised_actors", 0, 10000)},
       {"context_radius_m", Real(c.context_radius_m, "context_radius_m", 0.0, 1e6)},
+      {"history_truncation_probability",
+       Real(c.history_truncation_probability, "history_truncation_probability", 0.0, 1.0)},
+      {"history_min_steps", Int(c.history_min_steps, "history_min_steps", 1, 200)},
+      {"source_weight_exponent", Real(c.source_weight_exponent, "source_weight_exponent", 0.0, 1.0)},
+      {"keep_validated_weights", Flag(c.keep_validated_weights, "keep_validated_weights")},
       {"seed", Int(c.seed, "seed", 0, int64_t{1} << 62)},
       {"epochs", Int(c.epochs, "epochs", 0, 100000)},
       {"batch_windows", Int(c.batch_windows, "batch_windows", 1, 4096)},
@@ -119,6 +131,11 @@ absl::StatusOr<TrainConfig> TrainConfig::FromJson(std::string_view text) {
     if (absl::Status s = it->second(value); !s.ok()) return s;
   }
   if (c.sources.empty()) return absl::InvalidArgumentError("train config: \"sources\" is empty");
+  if (c.history_min_steps >= c.model.past_steps) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "train config: \"history_min_steps\" = %d must be below the model's past_steps %d",
+        c.history_min_steps, c.model.past_steps));
+  }
   if (c.backend != "native" && c.backend != "torch") {
     return absl::InvalidArgumentError(absl::StrFormat(
         "train config: \"backend\" = \"%s\": must be \"native\" or \"torch\"", c.backend));
@@ -138,6 +155,9 @@ std::string TrainConfig::ToJson() const {
       {"val_windows", val_windows},
       {"max_supervised_actors", max_supervised_actors},
       {"context_radius_m", context_radius_m},
+      {"history_truncation_probability", history_truncation_probability},
+      {"history_min_steps", history_min_steps},
+      {"source_weight_exponent", source_weight_exponent},
       {"seed", seed},
       {"epochs", epochs},
       {"batch_windows", batch_windows},
@@ -152,6 +172,7 @@ std::string TrainConfig::ToJson() const {
       {"val_every_steps", val_every_steps},
       {"log_every_steps", log_every_steps},
       {"init_weights", init_weights},
+      {"keep_validated_weights", keep_validated_weights},
       {"negative_radius_m", loss.negative_radius_m},
       {"negative_fraction", loss.negative_fraction},
       {"hardest_negatives", loss.hardest_negatives},
@@ -181,6 +202,8 @@ SampleOptions TrainConfig::TrainSamples() const {
   SampleOptions s;
   s.max_supervised_actors = max_supervised_actors;
   s.context_radius_m = context_radius_m;
+  s.truncation.probability = history_truncation_probability;
+  s.truncation.min_steps = history_min_steps;
   s.labels.negative_radius_m = loss.negative_radius_m;
   s.seed = seed;
   return s;

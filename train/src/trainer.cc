@@ -7,13 +7,12 @@
 #include <filesystem>
 #include <fstream>
 #include <mutex>
-#include <numeric>
-#include <random>
 
 #include <omp.h>
 
 #include "absl/strings/str_format.h"
 #include "lanercnn/train/dataset.h"
+#include "lanercnn/train/epoch_order.h"
 #include "lanercnn/train/native_backend.h"
 #include "lanercnn/train/validation.h"
 
@@ -23,22 +22,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 std::atomic<bool> stop_requested{false};
-
-uint64_t Mix(uint64_t a, uint64_t b) {
-  uint64_t x = a ^ (b + 0x9e3779b97f4a7c15ull + (a << 6) + (a >> 2));
-  x ^= x >> 33;
-  x *= 0xff51afd7ed558ccdull;
-  x ^= x >> 33;
-  return x;
-}
-
-std::vector<size_t> EpochOrder(size_t n, uint64_t seed, int epoch) {
-  std::vector<size_t> order(n);
-  std::iota(order.begin(), order.end(), 0);
-  std::mt19937_64 rng(Mix(seed, 0x100000000ull + static_cast<uint64_t>(epoch)));
-  std::shuffle(order.begin(), order.end(), rng);
-  return order;
-}
 
 std::string Duration(double seconds) {
   if (!std::isfinite(seconds) || seconds < 0) return "?";
@@ -143,6 +126,22 @@ absl::Status RunTraining(const TrainConfig& config, const RunOptions& options) {
   log(absl::StrFormat("train: %d samples from %d shards (%.0f MB cache, %d recordings prepared now)",
                       train->size(), train->shards(), train->cache_bytes() / 1e6,
                       train->recordings_prepared()));
+  std::vector<int32_t> source_of_sample(train->size());
+  std::vector<int64_t> per_source(train->sources().size(), 0);
+  for (size_t i = 0; i < train->size(); ++i) {
+    source_of_sample[i] = train->source_of(i);
+    ++per_source[source_of_sample[i]];
+  }
+  {
+    const std::vector<int64_t> quota = SourceQuotas(per_source, config.source_weight_exponent);
+    std::string line = absl::StrFormat("sources (samples -> draws per epoch, exponent %g):",
+                                       config.source_weight_exponent);
+    for (size_t s = 0; s < per_source.size(); ++s) {
+      line += absl::StrFormat(" %s %d -> %d", scenes::SourceName(train->sources()[s]), per_source[s],
+                              quota[s]);
+    }
+    log(line);
+  }
   std::optional<SampleSet> val;
   if (config.val_windows != 0) {
     auto val_spec = ValSetSpec(config);
@@ -208,15 +207,26 @@ absl::Status RunTraining(const TrainConfig& config, const RunOptions& options) {
     val_log << absl::StrFormat("{\"step\": %d, \"epoch\": %d, \"windows_seen\": %d, \"metrics\": %s}\n",
                                state.step, state.epoch, state.windows_seen, m->ToJson())
             << std::flush;
-    if (best) {
-      state.best_val = m->min_fde6;
-      state.best_step = state.step;
+    auto write_weights = [&](const std::string& name) -> absl::Status {
       model::SafetensorsWriter writer;
       model::NetworkWeights copy = weights;
       if (absl::Status s = copy.AddTo(writer); !s.ok()) return s;
       writer.SetMetadata("trainer_step", std::to_string(state.step));
       writer.SetMetadata("val_metrics", m->ToJson());
-      if (absl::Status s = writer.Write((out_dir / "best.safetensors").string()); !s.ok()) return s;
+      return writer.Write((out_dir / name).string());
+    };
+    if (best) {
+      state.best_val = m->min_fde6;
+      state.best_step = state.step;
+      if (absl::Status s = write_weights("best.safetensors"); !s.ok()) return s;
+    }
+    // The final choice may weigh every metric on the whole val split
+    // (lanercnn-eval), so each validated step's weights can be kept.
+    if (config.keep_validated_weights) {
+      if (absl::Status s = write_weights(absl::StrFormat("val-step-%08d.safetensors", state.step));
+          !s.ok()) {
+        return s;
+      }
     }
     return absl::OkStatus();
   };
@@ -226,7 +236,8 @@ absl::Status RunTraining(const TrainConfig& config, const RunOptions& options) {
   bool stopped = false;
   int nonfinite_in_a_row = 0;
   while (state.epoch < config.epochs && !stopped) {
-    const std::vector<size_t> order = EpochOrder(n, config.seed, state.epoch);
+    const std::vector<size_t> order =
+        EpochOrder(source_of_sample, config.seed, state.epoch, config.source_weight_exponent);
     const double lr = config.LearningRateAt(state.epoch);
     while (static_cast<size_t>(state.position) < n) {
       if (stop_requested || (options.max_steps > 0 && state.step >= options.max_steps)) {
@@ -245,7 +256,7 @@ absl::Status RunTraining(const TrainConfig& config, const RunOptions& options) {
       for (const TrainingSample& s : samples) ptrs.push_back(&s);
       StepOptions step;
       step.loss = config.loss;
-      step.seed = Mix(config.seed, state.step);
+      step.seed = MixSeeds(config.seed, state.step);
       step.learning_rate = lr;
       step.grad_clip_norm = config.grad_clip_norm;
       auto stats = net.Step(ptrs, step);

@@ -109,8 +109,10 @@ void RelativePose(const PoolVector& target, const PoolVector& source, float* out
 
 // Encodes `tracks` (indices into window.tracks) on `region`, which must
 // cover SceneRegion(). Actors that cannot get a LaneRoI land in `skipped`
-// with the reason; InvalidArgument only for a config that does not match the
-// window (past steps) or a bad track index.
+// with the reason; InvalidArgument only for a window without a present step
+// or a bad track index. A window with fewer past steps than the model's is
+// encoded as if its oldest steps were unobserved (scenes::WithPastSteps), and
+// gives the same input as that padded window.
 struct EncodeTimings {
   double laneroi_ms = 0.0;   // LaneRoiBuilder (adjacency + every Build).
   double features_ms = 0.0;  // Everything else.

@@ -77,6 +77,12 @@ struct Window {
 // left out of that window.
 std::vector<Window> MakeWindows(const Scene& scene, const WindowOptions& options);
 
+// `window` with exactly `past_steps` past steps ending at the same present:
+// the oldest steps are dropped when there are more, unobserved steps are
+// prepended when there are fewer (an actor seen for 1 s is, to a model of
+// 2 s, an actor whose first second is not observed). past_steps >= 1.
+Window WithPastSteps(const Window& window, int past_steps);
+
 }  // namespace lanercnn::scenes
 
 #endif  // LANERCNN_SCENES_WINDOWS_H_

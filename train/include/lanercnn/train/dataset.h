@@ -62,6 +62,9 @@ class SampleSet {
                                            const std::function<void(const std::string&)>& log);
 
   size_t size() const { return refs_.size(); }
+  // The source of sample i, as an index into sources() (spec.sources' order).
+  int32_t source_of(size_t i) const { return shard_source_[refs_[i].shard]; }
+  const std::vector<scenes::Source>& sources() const { return sources_; }
   absl::StatusOr<TrainingSample> Get(size_t i) const;
   uint64_t cache_bytes() const { return bytes_; }
   size_t shards() const { return shards_.size(); }
@@ -69,6 +72,8 @@ class SampleSet {
 
  private:
   std::vector<Shard> shards_;
+  std::vector<int32_t> shard_source_;  // Per shard: index into sources_.
+  std::vector<scenes::Source> sources_;
   std::vector<SampleRef> refs_;
   uint64_t bytes_ = 0;
   int64_t prepared_ = 0;

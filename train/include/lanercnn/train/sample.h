@@ -12,6 +12,12 @@
 //    window, as the engine does, or with context_radius_m > 0 only the tracks
 //    within that distance of a supervised actor at the present (cheaper:
 //    the network's cost is linear in the stacked RoI nodes).
+//  * history truncation: with truncation.probability > 0, each track of the
+//    window (targets and context alike) keeps, with that probability, only its
+//    last L past steps, L uniform in [truncation.min_steps, past_steps - 1];
+//    the older steps become unobserved, as a track that has just appeared is
+//    to the server. The draw is a seeded hash of (window id, track id), so a
+//    sample is a function of its window and the options.
 #ifndef LANERCNN_TRAIN_SAMPLE_H_
 #define LANERCNN_TRAIN_SAMPLE_H_
 
@@ -28,9 +34,15 @@
 
 namespace lanercnn::train {
 
+struct HistoryTruncation {
+  double probability = 0.0;  // 0: every track keeps its whole past.
+  int min_steps = 2;         // Observed past steps kept at least, the present included.
+};
+
 struct SampleOptions {
   int max_supervised_actors = 0;  // 0: every target.
   double context_radius_m = 0.0;  // 0: every track of the window is context.
+  HistoryTruncation truncation;
   LabelOptions labels;
   uint64_t seed = 0;              // Of the capped selection.
 };
@@ -61,7 +73,11 @@ ActorSelection SelectActors(const scenes::Window& window, const SampleOptions& o
 mapdb::Box2 SampleRegion(const scenes::Window& window, const SampleOptions& options,
                          const model::ModelConfig& config);
 
-// Encodes and labels `window` on `region` (which covers SampleRegion).
+// `window` with the truncation of `options` applied (a copy when it applies).
+scenes::Window TruncateHistories(const scenes::Window& window, const SampleOptions& options);
+
+// Encodes and labels `window` on `region` (which covers SampleRegion); the
+// sample's window is the truncated one.
 absl::StatusOr<TrainingSample> BuildSample(const mapdb::RegionGraph& region,
                                            const scenes::Window& window,
                                            const model::ModelConfig& config,

@@ -32,6 +32,13 @@ struct TrainConfig {
   // Which actors a train window supervises / encodes (sample.h).
   int max_supervised_actors = 0;
   double context_radius_m = 0.0;
+  // Random history truncation of train windows (sample.h): the share of
+  // tracks that keep only their last L in [history_min_steps, past) steps.
+  double history_truncation_probability = 0.0;
+  int history_min_steps = 2;
+  // Each source's share of an epoch ∝ samples^exponent (epoch_order.h):
+  // 1 in proportion to size, 0 equal shares.
+  double source_weight_exponent = 1.0;
 
   // Optimisation.
   uint64_t seed = 1;
@@ -53,6 +60,7 @@ struct TrainConfig {
   int64_t val_every_steps = 1000;       // And at the end of every epoch.
   int log_every_steps = 20;
   std::string init_weights;             // Optional .safetensors to start from (fine-tuning).
+  bool keep_validated_weights = false;  // Also val-step-<step>.safetensors at every validation.
 
   model::ModelConfig model;             // The "model" object: ModelConfig::FromJson keys.
 
