@@ -95,7 +95,7 @@ TEST(NativeStepTest, TheGradientIsTheLossesDirectionalDerivative) {
   EXPECT_NEAR(analytic, numeric, 2e-2 * std::abs(numeric) + 1e-3);
 }
 
-TEST(NativeStepTest, GradientsAreBitIdenticalForOneThreadCountAndCloseAcrossCounts) {
+TEST(NativeStepTest, GradientsAreBitIdenticalAtAnyThreadCount) {
   const model::ModelConfig config = SmallConfig(true);
   const TrainingSample a = FixtureSample("native_step_b", config);
   const TrainingSample b = FixtureSample("native_step_c", config);
@@ -108,13 +108,15 @@ TEST(NativeStepTest, GradientsAreBitIdenticalForOneThreadCountAndCloseAcrossCoun
     EXPECT_GT(r->counts.refine_items, 0);
     return g;
   };
-  model::NetworkWeights two = run(2), again = run(2), one = run(1);
+  model::NetworkWeights two = run(2), again = run(2), one = run(1), three = run(3);
   std::vector<model::ParamRef> p2 = two.Parameters(), pa = again.Parameters(),
-                               p1 = one.Parameters();
+                               p1 = one.Parameters(), p3 = three.Parameters();
   for (size_t k = 0; k < p2.size(); ++k) {
-    const Eigen::Map<const Eigen::VectorXf> x = Flat(p2[k]), y = Flat(pa[k]), z = Flat(p1[k]);
+    const Eigen::Map<const Eigen::VectorXf> x = Flat(p2[k]), y = Flat(pa[k]), z = Flat(p1[k]),
+                                            u = Flat(p3[k]);
     EXPECT_TRUE((x.array() == y.array()).all()) << p2[k].name;
-    EXPECT_LE((x - z).norm(), 1e-4 * (z.norm() + 1e-6)) << p2[k].name;
+    EXPECT_TRUE((x.array() == z.array()).all()) << p2[k].name << ": 2 threads against 1";
+    EXPECT_TRUE((x.array() == u.array()).all()) << p2[k].name << ": 2 threads against 3";
   }
 }
 

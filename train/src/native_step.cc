@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <atomic>
 #include <random>
 #include <thread>
 #include <vector>
@@ -20,25 +21,35 @@ struct WindowPass {
   absl::Status status;
 };
 
-// Runs `work(i)` for i in [0, n), cut into `threads` contiguous shares, one
-// std::thread each (the caller's thread takes the first), each with
-// single-threaded kernels; returns the share boundaries.
+// Runs `work(i)` for every i in `order` on min(threads, n) std::threads (the
+// caller's thread is one), each with single-threaded kernels; a free worker
+// takes the next index of `order`. What work(i) writes must depend on i only,
+// so the result does not depend on which worker ran it.
 template <typename Work>
-std::vector<size_t> ForShares(size_t n, int threads, Work work) {
-  const size_t shares = std::max<size_t>(1, std::min<size_t>(threads, n));
-  std::vector<size_t> bounds(shares + 1);
-  for (size_t s = 0; s <= shares; ++s) bounds[s] = n * s / shares;
-  auto run = [&](size_t s) {
+void ForEachWindow(std::span<const size_t> order, int threads, Work work) {
+  const size_t workers_wanted = std::max<size_t>(1, std::min<size_t>(threads, order.size()));
+  std::atomic<size_t> next{0};
+  auto run = [&] {
     omp_set_num_threads(1);
-    for (size_t i = bounds[s]; i < bounds[s + 1]; ++i) work(s, i);
+    for (size_t k; (k = next.fetch_add(1)) < order.size();) work(order[k]);
   };
   std::vector<std::thread> workers;
-  for (size_t s = 1; s < shares; ++s) workers.emplace_back(run, s);
+  for (size_t s = 1; s < workers_wanted; ++s) workers.emplace_back(run);
   const int caller_threads = omp_get_max_threads();
-  run(0);
+  run();
   omp_set_num_threads(caller_threads);
   for (std::thread& t : workers) t.join();
-  return bounds;
+}
+
+// The windows by decreasing cost (RoI nodes, then index): handing out the
+// largest first keeps the workers' loads even (longest-processing-time first).
+std::vector<size_t> LargestFirst(std::span<const TrainingSample* const> batch) {
+  std::vector<size_t> order(batch.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    return batch[a]->input.num_nodes() > batch[b]->input.num_nodes();
+  });
+  return order;
 }
 
 }  // namespace
@@ -63,9 +74,10 @@ absl::StatusOr<NativeStepResult> NativeLossAndGradient(
   if (labels == 0) return absl::FailedPreconditionError("batch has no supervised actor");
   const size_t n = batch.size();
   std::vector<WindowPass> passes(n);
+  const std::vector<size_t> order = LargestFirst(batch);
 
   // Forward, keeping each window's tape.
-  ForShares(n, threads, [&](size_t, size_t i) {
+  ForEachWindow(order, threads, [&](size_t i) {
     auto out = model::NetworkForward(w, batch[i]->input, &passes[i].tape);
     if (!out.ok()) {
       passes[i].status = out.status();
@@ -92,14 +104,15 @@ absl::StatusOr<NativeStepResult> NativeLossAndGradient(
   }
   result.counts = CountTargets(targets);
 
-  // Loss, refinement and backward, window by window, into per-worker holders.
-  const size_t shares = std::max<size_t>(1, std::min<size_t>(threads, n));
-  std::vector<model::NetworkWeights> partial;
-  partial.reserve(shares);
-  for (size_t s = 0; s < shares; ++s) partial.push_back(model::ZerosLike(w));
+  // Loss, refinement and backward, window by window, each into its own
+  // gradient holder; the holders are summed in window order, so the sum does
+  // not depend on the thread count or on which worker ran which window. A
+  // holder is small next to a window's tape (one copy of the weights).
+  std::vector<model::NetworkWeights> partial(n);
   std::vector<LossValues> values(n);
-  ForShares(n, threads, [&](size_t share, size_t i) {
+  ForEachWindow(order, threads, [&](size_t i) {
     WindowPass& p = passes[i];
+    partial[i] = model::ZerosLike(w);
     const WindowTargets& t = targets[i];
     const std::span<const float> logits(p.out.goal_logits.data(),
                                         static_cast<size_t>(p.out.goal_logits.size()));
@@ -115,7 +128,7 @@ absl::StatusOr<NativeStepResult> NativeLossAndGradient(
     model::RowMatrix d_features;
     if (t.refine_items > 0) {
       auto d = model::RefineBackward(w, p.out.node_features, t.refine_pairs, t.refine_items,
-                                     refine_tape, loss.d_refined, partial[share]);
+                                     refine_tape, loss.d_refined, partial[i]);
       if (!d.ok()) {
         p.status = d.status();
         return;
@@ -123,13 +136,13 @@ absl::StatusOr<NativeStepResult> NativeLossAndGradient(
       d_features = *std::move(d);
     }
     p.status = model::NetworkBackward(w, batch[i]->input, p.tape, loss.d_logits,
-                                      loss.d_residuals, d_features, partial[share]);
+                                      loss.d_residuals, d_features, partial[i]);
     p.tape = {};  // This window's activations are no longer needed.
   });
   for (const WindowPass& p : passes) {
     if (!p.status.ok()) return p.status;
   }
-  for (model::NetworkWeights& g : partial) AddGradients(g, grad);
+  for (model::NetworkWeights& g : partial) AddGradients(g, grad);  // Window order.
   for (const LossValues& v : values) {
     result.loss.total += v.total;
     result.loss.cls += v.cls;

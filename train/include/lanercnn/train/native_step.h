@@ -3,12 +3,12 @@
 // every weight, by the taped forward and the backward written beside each
 // layer in model/. No tensor library.
 //
-// Data parallel: the batch's windows are cut into `threads` contiguous
-// shares, one worker each (its kernels single-threaded, so the work is not
-// oversubscribed); each worker keeps its own gradient holder and the holders
-// are summed in worker order. So the same batch, seed and thread count give
-// bit-identical gradients. Activations are kept per window, for the windows
-// of the step, until their backward has run.
+// Data parallel: min(threads, windows) workers, each with single-threaded
+// kernels (so the work is not oversubscribed), take the batch's windows
+// largest first as they become free; each window's gradient goes into its
+// own holder and the holders are summed in window order. So the same batch
+// and seed give bit-identical gradients at any thread count. Activations are
+// kept per window, for the windows of the step, until their backward has run.
 #ifndef LANERCNN_TRAIN_NATIVE_STEP_H_
 #define LANERCNN_TRAIN_NATIVE_STEP_H_
 
