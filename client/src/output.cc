@@ -23,6 +23,13 @@ std::string ReasonShort(v1::ForecastSkipReason r) {
   return name;
 }
 
+std::string MethodShort(v1::ForecastMethod m) {
+  std::string name = v1::ForecastMethod_Name(m);
+  if (name.rfind("FORECAST_METHOD_", 0) == 0) name = name.substr(16);
+  for (char& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return name;
+}
+
 const v1::Actor* FindActor(const v1::PredictRequest& request, const std::string& id) {
   for (const v1::Actor& a : request.actors()) {
     if (a.id() == id) return &a;
@@ -36,8 +43,8 @@ std::string FormatTable(const v1::PredictRequest& request, const v1::PredictResp
   std::string out = absl::StrFormat("map %s v%d, model %s v%d, request %s\n", response.map_id(),
                                     response.map_version(), response.model().name(),
                                     response.model().version(), response.request_id());
-  out += absl::StrFormat("%-20s %-12s %4s %6s %10s %10s %8s\n", "ACTOR", "TYPE", "MODE", "PROB",
-                         "END_X", "END_Y", "LENGTH");
+  out += absl::StrFormat("%-20s %-12s %-17s %4s %6s %10s %10s %8s\n", "ACTOR", "TYPE", "METHOD",
+                         "MODE", "PROB", "END_X", "END_Y", "LENGTH");
   for (const v1::ActorForecast& f : response.forecasts()) {
     for (int m = 0; m < f.modes_size(); ++m) {
       const v1::ForecastMode& mode = f.modes(m);
@@ -56,8 +63,9 @@ std::string FormatTable(const v1::PredictRequest& request, const v1::PredictResp
       const v1::Waypoint* end =
           mode.waypoints().empty() ? nullptr : &mode.waypoints().Get(mode.waypoints_size() - 1);
       out +=
-          absl::StrFormat("%-20s %-12s %4d %6.3f %10.2f %10.2f %8.1f\n", m == 0 ? f.actor_id() : "",
-                          m == 0 ? TypeShort(f.actor_type()) : "", m + 1, mode.probability(),
+          absl::StrFormat("%-20s %-12s %-17s %4d %6.3f %10.2f %10.2f %8.1f\n",
+                          m == 0 ? f.actor_id() : "", m == 0 ? TypeShort(f.actor_type()) : "",
+                          m == 0 ? MethodShort(f.method()) : "", m + 1, mode.probability(),
                           end ? end->x() : NAN, end ? end->y() : NAN, length);
     }
   }
@@ -110,6 +118,7 @@ std::string ToGeoJson(const v1::PredictRequest& request, const v1::PredictRespon
                           {"properties",
                            {{"kind", "forecast"},
                             {"actor_id", f.actor_id()},
+                            {"method", MethodShort(f.method())},
                             {"mode", m + 1},
                             {"probability", f.modes(m).probability()}}}});
     }

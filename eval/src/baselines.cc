@@ -12,41 +12,12 @@
 #include "absl/strings/str_join.h"
 #include "lane_paths.h"
 #include "lanercnn/mapdb/segmentation.h"
+#include "lanercnn/model/geometry.h"
 
 namespace lanercnn::eval {
 namespace {
 
 using mapdb::Point2;
-
-bool Finite(double v) { return std::isfinite(v); }
-
-// Wraps to (-pi, pi].
-double WrapAngle(double a) {
-  a = std::remainder(a, 2.0 * std::numbers::pi);
-  return a <= -std::numbers::pi ? a + 2.0 * std::numbers::pi : a;
-}
-
-// sin(u) / u, without the cancellation near 0.
-double Sinc(double u) { return std::abs(u) < 1e-4 ? 1.0 - u * u / 6.0 : std::sin(u) / u; }
-
-// Least-squares slope of y over t (at least two distinct t).
-double Slope(const std::vector<std::pair<double, double>>& ty) {
-  double mt = 0.0, my = 0.0;
-  for (const auto& [t, y] : ty) {
-    mt += t;
-    my += y;
-  }
-  mt /= static_cast<double>(ty.size());
-  my /= static_cast<double>(ty.size());
-  double stt = 0.0, sty = 0.0;
-  for (const auto& [t, y] : ty) {
-    stt += (t - mt) * (t - mt);
-    sty += (t - mt) * (y - my);
-  }
-  return stt > 0.0 ? sty / stt : 0.0;
-}
-
-bool ValidStep(const scenes::GridState& s) { return s.valid && Finite(s.x) && Finite(s.y); }
 
 absl::Status ValidateInputs(const scenes::Window& window, const PredictionContext& context) {
   if (window.past_steps < 1) {
@@ -57,7 +28,7 @@ absl::Status ValidateInputs(const scenes::Window& window, const PredictionContex
     return absl::InvalidArgumentError(absl::StrFormat(
         "window %s: future_steps is %d, need >= 1", window.id, window.future_steps));
   }
-  if (!(window.dt > 0.0) || !Finite(window.dt)) {
+  if (!(window.dt > 0.0) || !std::isfinite(window.dt)) {
     return absl::InvalidArgumentError(
         absl::StrFormat("window %s: dt is %g, need a positive finite step", window.id, window.dt));
   }
@@ -82,31 +53,8 @@ MultiModalPrediction OneMode(Trajectory mode) {
   return p;
 }
 
-Trajectory ConstantVelocityTrajectory(const MotionState& m, int steps, double dt) {
-  Trajectory out(static_cast<size_t>(steps));
-  for (int k = 0; k < steps; ++k) {
-    const double t = (k + 1) * dt;
-    out[k] = {m.position.x + m.vx * t, m.position.y + m.vy * t};
-  }
-  return out;
-}
-
 Trajectory StationaryTrajectory(const MotionState& m, int steps) {
   return Trajectory(static_cast<size_t>(steps), m.position);
-}
-
-// Exact CTRV: the chord of the circle from 0 to t has length v t sinc(w t / 2)
-// and points along the heading at t / 2.
-Trajectory CtrvTrajectory(Point2 p0, double heading, double speed, double yaw_rate, int steps,
-                          double dt) {
-  Trajectory out(static_cast<size_t>(steps));
-  for (int k = 0; k < steps; ++k) {
-    const double t = (k + 1) * dt;
-    const double half = 0.5 * yaw_rate * t;
-    const double chord = speed * t * Sinc(half);
-    out[k] = {p0.x + chord * std::cos(heading + half), p0.y + chord * std::sin(heading + half)};
-  }
-  return out;
 }
 
 // Runs `one` on every target and collects the predictions.
@@ -127,146 +75,6 @@ absl::StatusOr<std::vector<MultiModalPrediction>> ForEachTarget(const scenes::Wi
 
 }  // namespace
 
-namespace {
-
-// Least-squares velocity through track steps idx[first .. first + n - 1]
-// (latest first): the slope of position over time, which on a circle points
-// exactly along the tangent at the mean time (the radial part is even in
-// time and drops out).
-struct BlockFit {
-  double vx = 0.0;
-  double vy = 0.0;
-  double t_mean = 0.0;
-  std::vector<double> tau;  // Sample times minus t_mean.
-};
-BlockFit FitBlock(const scenes::WindowTrack& track, const std::vector<int>& idx, size_t first,
-                  size_t n, double dt) {
-  std::vector<std::pair<double, double>> tx, ty;
-  BlockFit f;
-  for (size_t k = first; k < first + n; ++k) {
-    const scenes::GridState& s = track.steps[idx[k]];
-    tx.emplace_back(idx[k] * dt, s.x);
-    ty.emplace_back(idx[k] * dt, s.y);
-    f.t_mean += idx[k] * dt;
-  }
-  f.t_mean /= static_cast<double>(n);
-  for (size_t k = first; k < first + n; ++k) f.tau.push_back(idx[k] * dt - f.t_mean);
-  f.vx = Slope(tx);
-  f.vy = Slope(ty);
-  return f;
-}
-
-// On a circle at yaw rate w the fitted speed is the true one times
-// sum(tau^2 sinc(w tau)) / sum(tau^2); for two samples that is the chord
-// factor sinc(w dt / 2).
-double ArcSpeedFactor(const std::vector<double>& tau, double w) {
-  double num = 0.0, den = 0.0;
-  for (double t : tau) {
-    num += t * t * Sinc(w * t);
-    den += t * t;
-  }
-  return den > 0.0 && num > 0.0 ? num / den : 1.0;
-}
-
-}  // namespace
-
-absl::StatusOr<MotionState> EstimateMotion(const scenes::WindowTrack& track, int past_steps,
-                                           double dt, const MotionEstimateOptions& options) {
-  if (past_steps < 1 || track.steps.size() < static_cast<size_t>(past_steps)) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "track %s has %d steps, fewer than past_steps %d", track.id, track.steps.size(),
-        past_steps));
-  }
-  if (!(dt > 0.0) || !Finite(dt)) {
-    return absl::InvalidArgumentError(absl::StrFormat("dt is %g, need a positive finite step", dt));
-  }
-  std::vector<int> valid;  // Valid past step indices, latest first.
-  for (int i = past_steps - 1; i >= 0; --i) {
-    if (ValidStep(track.steps[i])) valid.push_back(i);
-  }
-  if (valid.empty()) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("track %s has no valid past step", track.id));
-  }
-  MotionState m;
-  m.present_index = valid.front();
-  const scenes::GridState& now = track.steps[m.present_index];
-  m.position = {now.x, now.y};
-  const double t_now = m.present_index * dt;
-
-  // Positions-only velocity: the fit through the latest `block` valid steps.
-  const size_t block =
-      std::min(valid.size(), static_cast<size_t>(std::max(2, options.velocity_fit_steps)));
-  std::optional<BlockFit> latest;
-  if (block >= 2) latest = FitBlock(track, valid, 0, block, dt);
-
-  if (options.use_given_velocity && now.vx && now.vy && Finite(*now.vx) && Finite(*now.vy)) {
-    m.vx = *now.vx;
-    m.vy = *now.vy;
-    m.velocity_given = true;
-  } else if (latest) {
-    m.vx = latest->vx;
-    m.vy = latest->vy;
-  }
-  m.speed = std::hypot(m.vx, m.vy);
-  m.stationary = m.speed < options.stationary_speed_mps;
-
-  // Heading samples (time, heading), latest first: the given headings, or
-  // the directions of the block fits sliding back one valid step at a time.
-  std::vector<std::pair<double, double>> headings;
-  const bool given_heading = options.use_given_heading && now.heading && Finite(*now.heading);
-  const size_t want = static_cast<size_t>(
-      std::max(2, given_heading ? options.yaw_fit_steps : options.yaw_fit_blocks));
-  if (given_heading) {
-    for (int i : valid) {
-      const auto& h = track.steps[i].heading;
-      if (h && Finite(*h)) headings.emplace_back(i * dt, *h);
-      if (headings.size() == want) break;
-    }
-  } else if (block >= 2) {
-    for (size_t k = 0; k + block <= valid.size() && headings.size() < want; ++k) {
-      const BlockFit f = k == 0 ? *latest : FitBlock(track, valid, k, block, dt);
-      // A slow block's direction is tracking jitter.
-      if (std::hypot(f.vx, f.vy) < options.min_heading_speed_mps) continue;
-      headings.emplace_back(f.t_mean, std::atan2(f.vy, f.vx));
-    }
-  }
-  if (headings.size() >= 2 && !m.stationary) {
-    // Unwrap oldest to latest so a track crossing +-pi has a continuous heading.
-    std::vector<std::pair<double, double>> unwrapped(headings.rbegin(), headings.rend());
-    for (size_t k = 1; k < unwrapped.size(); ++k) {
-      unwrapped[k].second =
-          unwrapped[k - 1].second + WrapAngle(unwrapped[k].second - unwrapped[k - 1].second);
-    }
-    m.yaw_rate = std::clamp(Slope(unwrapped), -options.max_yaw_rate, options.max_yaw_rate);
-  }
-
-  if (given_heading) {
-    m.heading = WrapAngle(*now.heading);
-    m.heading_known = true;
-  } else if (m.velocity_given && m.speed > 0.0) {
-    m.heading = std::atan2(m.vy, m.vx);
-    m.heading_known = true;
-  } else if (!headings.empty()) {
-    // A fitted direction belongs to the middle of its block.
-    m.heading = WrapAngle(headings.front().second + m.yaw_rate * (t_now - headings.front().first));
-    m.heading_known = true;
-  } else if (m.speed > 0.0) {
-    m.heading = std::atan2(m.vy, m.vx);
-    m.heading_known = true;
-  }
-
-  // Speed along the heading, for CTRV: negative when reversing.
-  const double c = std::cos(m.heading);
-  const double sn = std::sin(m.heading);
-  m.speed_along_heading = m.speed;
-  if (!m.velocity_given && latest) {
-    m.speed_along_heading = m.speed / ArcSpeedFactor(latest->tau, m.yaw_rate);
-  }
-  if (m.vx * c + m.vy * sn < 0.0) m.speed_along_heading = -m.speed_along_heading;
-  return m;
-}
-
 // ---- Constant velocity --------------------------------------------------------
 
 absl::StatusOr<std::vector<MultiModalPrediction>> ConstantVelocityPredictor::Predict(
@@ -276,7 +84,7 @@ absl::StatusOr<std::vector<MultiModalPrediction>> ConstantVelocityPredictor::Pre
                          absl::StatusOr<MotionState> m =
                              EstimateMotion(track, window.past_steps, window.dt, options_);
                          if (!m.ok()) return m.status();
-                         return OneMode(ConstantVelocityTrajectory(*m, window.future_steps, window.dt));
+                         return OneMode(model::ConstantVelocityRollout(*m, window.future_steps, window.dt));
                        });
 }
 
@@ -289,9 +97,7 @@ absl::StatusOr<std::vector<MultiModalPrediction>> CtrvPredictor::Predict(
                          absl::StatusOr<MotionState> m =
                              EstimateMotion(track, window.past_steps, window.dt, options_);
                          if (!m.ok()) return m.status();
-                         return OneMode(CtrvTrajectory(m->position, m->heading,
-                                                       m->speed_along_heading, m->yaw_rate,
-                                                       window.future_steps, window.dt));
+                         return OneMode(model::CtrvRollout(*m, window.future_steps, window.dt));
                        });
 }
 
@@ -333,7 +139,7 @@ absl::StatusOr<MultiModalPrediction> LaneFollowOne(const LaneFollowingOptions& o
   const int steps = window.future_steps;
   const double dt = window.dt;
   if (m.stationary) return OneMode(StationaryTrajectory(m, steps));
-  auto fallback = [&] { return OneMode(ConstantVelocityTrajectory(m, steps, dt)); };
+  auto fallback = [&] { return OneMode(model::ConstantVelocityRollout(m, steps, dt)); };
   if (context.store == nullptr || window.map_id.empty()) return fallback();
 
   const double horizon_s = steps * dt;
@@ -370,7 +176,7 @@ absl::StatusOr<MultiModalPrediction> LaneFollowOne(const LaneFollowingOptions& o
     const scenes::GridState* prev = nullptr;
     for (int i = 0; i < m.present_index; ++i) {
       const scenes::GridState& s = track.steps[i];
-      if (!ValidStep(s)) continue;
+      if (!model::IsObserved(s)) continue;
       past.push_back({s.x, s.y});
       if (prev != nullptr) past_length += std::hypot(s.x - prev->x, s.y - prev->y);
       prev = &s;
@@ -401,13 +207,13 @@ absl::StatusOr<MultiModalPrediction> LaneFollowOne(const LaneFollowingOptions& o
           mapdb::AngleDifference(path.line.HeadingAt(proj.s), travel_heading);
       const double ahead_s = proj.s + m.speed * o.yaw_horizon_s;
       const double path_turn =
-          WrapAngle(path.line.HeadingAt(ahead_s) - path.line.HeadingAt(proj.s));
+          model::WrapAngle(path.line.HeadingAt(ahead_s) - path.line.HeadingAt(proj.s));
       const double yaw_term = std::abs(path_turn - m.yaw_rate * o.yaw_horizon_s);
       ScoredMode sm;
       sm.score = o.lateral_weight * std::abs(proj.lateral) + o.heading_weight * heading_diff +
                  o.past_weight * past_term + o.yaw_weight * yaw_term;
       const double lateral_speed =
-          m.speed * std::sin(WrapAngle(travel_heading - path.line.HeadingAt(proj.s)));
+          m.speed * std::sin(model::WrapAngle(travel_heading - path.line.HeadingAt(proj.s)));
       sm.trajectory = RollAlong(path.line, proj.s, proj.lateral, lateral_speed,
                                 o.lateral_velocity_tau_s, m.speed, decay_s, steps, dt);
       modes.push_back(std::move(sm));

@@ -78,6 +78,7 @@ absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const Evaluation
   }
 
   EvaluationResult result{MetricsAccumulator(options.metrics.ks), {}, 0, 0, 0, 0, 0.0,
+                          MetricsAccumulator(options.metrics.ks),
                           MetricsAccumulator(options.metrics.ks)};
   // Pass 1: the recordings of the split and the ids of their windows.
   auto listed = scenes::ListSplitRecordings(options.data_dir, options.sources, options.split,
@@ -153,6 +154,11 @@ absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const Evaluation
         if (auto s = result.metrics.Add(window.source, window.id, *metrics); !s.ok()) return s;
         if (auto s = result.by_manoeuvre.Add(ManoeuvreName(ClassifyManoeuvre(window, target)),
                                              window.id, *metrics);
+            !s.ok()) {
+          return s;
+        }
+        if (auto s = result.by_actor_type.Add(std::string(scenes::ActorTypeName(target.type)),
+                                              window.id, *metrics);
             !s.ok()) {
           return s;
         }

@@ -219,7 +219,8 @@ int RunEvaluation(const RunArgs& args, const std::string& command_line) {
       "\nBy the manoeuvre of the ground truth (turn: heading change of at least 30 degrees; "
       "stationary: under 2 m of travel; windows: those with a target of the row, so a window "
       "counts in each of its rows):\n\n" +
-      result->by_manoeuvre.ToMarkdown("manoeuvre");
+      result->by_manoeuvre.ToMarkdown("manoeuvre") + "\nBy actor type:\n\n" +
+      result->by_actor_type.ToMarkdown("actor type");
   std::cout << markdown;
   std::printf("\n%lld recordings, %lld windows, %lld targets in %.1f s (%.1f windows/s); reads: %s\n",
               static_cast<long long>(result->recordings), static_cast<long long>(result->windows),
@@ -254,7 +255,9 @@ int RunEvaluation(const RunArgs& args, const std::string& command_line) {
                         {"seconds", result->seconds},
                         {"metrics", json},
                         {"by_manoeuvre", nlohmann::json::parse(result->by_manoeuvre.ToJson(),
-                                                               nullptr, false)}};
+                                                               nullptr, false)},
+                        {"by_actor_type", nlohmann::json::parse(result->by_actor_type.ToJson(),
+                                                                nullptr, false)}};
   std::ofstream(out / "metrics.json") << doc.dump(2) << "\n";
   std::fprintf(stderr, "wrote %s and %s%s\n", (out / "metrics.md").c_str(),
                (out / "metrics.json").c_str(),

@@ -124,6 +124,27 @@ absl::Status ApplyPolicy(const Json& j, ForecastPolicy& p) {
     p.forecast_actor_types = std::move(types);
     return absl::OkStatus();
   });
+  r.Custom("kinematic_forecasts", [&p](const Json& v, const std::string& key) {
+    if (!v.is_object()) {
+      return TypeError(key, "an object of actor type name -> \"constant_velocity\" or \"ctrv\"");
+    }
+    std::vector<KinematicForecast> forecasts;
+    for (const auto& [type_name, forecaster] : v.items()) {
+      KinematicForecast f;
+      if (absl::Status s = ParseActorType(type_name, f.type); !s.ok()) {
+        return absl::InvalidArgumentError(absl::StrFormat("config key %s: %s", key, s.message()));
+      }
+      if (!forecaster.is_string()) return TypeError(key + "." + type_name, "a forecaster name");
+      if (absl::Status s = ParseForecastMethod(forecaster.get<std::string>(), f.method);
+          !s.ok()) {
+        return absl::InvalidArgumentError(
+            absl::StrFormat("config key %s.%s: %s", key, type_name, s.message()));
+      }
+      forecasts.push_back(f);
+    }
+    p.kinematic_forecasts = std::move(forecasts);
+    return absl::OkStatus();
+  });
   r.Int("min_history_states", p.min_history_states);
   r.Int("max_state_age_ms", p.max_state_age_ms);
   r.Bool("skip_stationary", p.skip_stationary);
@@ -157,6 +178,21 @@ absl::Status ParseActorType(std::string_view name, v1::ActorType& out) {
     return absl::InvalidArgumentError(absl::StrFormat("unknown actor type '%s'", name));
   }
   out = t;
+  return absl::OkStatus();
+}
+
+absl::Status ParseForecastMethod(std::string_view name, v1::ForecastMethod& out) {
+  std::string upper;
+  for (char c : name) upper += static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  if (upper.rfind("FORECAST_METHOD_", 0) != 0) upper = "FORECAST_METHOD_" + upper;
+  if (upper == "FORECAST_METHOD_CONSTANT_VELOCITY") {
+    out = v1::FORECAST_METHOD_CONSTANT_VELOCITY;
+  } else if (upper == "FORECAST_METHOD_CTRV") {
+    out = v1::FORECAST_METHOD_CTRV;
+  } else {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "unknown kinematic forecaster '%s' (constant_velocity or ctrv)", name));
+  }
   return absl::OkStatus();
 }
 
@@ -368,6 +404,11 @@ v1::ServerLimits ToProto(const ServerLimits& l) {
 v1::ForecastPolicy ToProto(const ForecastPolicy& p) {
   v1::ForecastPolicy out;
   for (v1::ActorType t : p.forecast_actor_types) out.add_forecast_actor_types(t);
+  for (const KinematicForecast& f : p.kinematic_forecasts) {
+    v1::KinematicForecast* k = out.add_kinematic_forecasts();
+    k->set_actor_type(f.type);
+    k->set_method(f.method);
+  }
   out.set_min_history_states(p.min_history_states);
   out.set_max_state_age_ms(p.max_state_age_ms);
   out.set_skip_stationary(p.skip_stationary);

@@ -7,6 +7,7 @@
 #include <span>
 
 #include "absl/strings/str_format.h"
+#include "lanercnn/model/kinematics.h"
 #include "lanercnn/model/scene_input.h"
 #include "lanercnn/server/scene_request.h"
 #include "lanercnn/server/validation.h"
@@ -251,6 +252,38 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
     trace.stage = "response";
     if (RpcError e = Check(ctx, "response", "the response was ready"); !e.ok()) return e;
   }
+  // Road users off the lane graph: their kinematic forecaster, no map needed.
+  std::vector<v1::ForecastMethod> method_of(request.actors_size(), v1::FORECAST_METHOD_LANERCNN);
+  std::vector<model::ActorForecast> kinematic;
+  kinematic.reserve(scene.kinematic_targets.size());  // forecast_of points into it.
+  for (const KinematicTarget& k : scene.kinematic_targets) {
+    const int actor = scene.actor_of_track[k.track];
+    auto motion = model::EstimateMotion(scene.window.tracks[k.track], scene.window.past_steps,
+                                        scene.window.dt);
+    if (!motion.ok()) {
+      late_skips.push_back({actor, v1::FORECAST_SKIP_REASON_INTERNAL_ERROR,
+                            absl::StrFormat("no motion state: %s", motion.status().message())});
+      continue;
+    }
+    const std::vector<mapdb::Point2> path =
+        k.method == v1::FORECAST_METHOD_CTRV
+            ? model::CtrvRollout(*motion, mc.future_steps, mc.dt)
+            : model::ConstantVelocityRollout(*motion, mc.future_steps, mc.dt);
+    model::ActorForecast f;
+    f.track_index = k.track;
+    model::ModeForecast mode;
+    mode.probability = 1.0;
+    for (const mapdb::Point2& p : path) mode.positions.emplace_back(p.x, p.y);
+    if (!AllFinite(mode)) {
+      late_skips.push_back({actor, v1::FORECAST_SKIP_REASON_INTERNAL_ERROR,
+                            "the kinematic forecast has non-finite values"});
+      continue;
+    }
+    f.modes.push_back(std::move(mode));
+    kinematic.push_back(std::move(f));
+    forecast_of[actor] = &kinematic.back();
+    method_of[actor] = k.method;
+  }
   for (const SkipDecision& s : late_skips) skip_of[s.actor] = &s;
 
   // Response, in request order.
@@ -260,14 +293,17 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
       v1::ActorForecast* out = response.add_forecasts();
       out->set_actor_id(actor.id());
       out->set_actor_type(actor.type());
+      out->set_method(method_of[i]);
       const scenes::GridState& now = scene.window.present(scene.window.tracks[f->track_index]);
       double start_heading = now.heading.value_or(NAN);
+      // The network's forecasts have at least num_modes modes; kinematic ones one.
+      const int modes = std::min(num_modes, static_cast<int>(f->modes.size()));
       double total = 0.0;
-      for (int m = 0; m < num_modes; ++m) total += f->modes[m].probability;
-      for (int m = 0; m < num_modes; ++m) {
+      for (int m = 0; m < modes; ++m) total += f->modes[m].probability;
+      for (int m = 0; m < modes; ++m) {
         const model::ModeForecast& mode = f->modes[m];
         v1::ForecastMode* pm = out->add_modes();
-        pm->set_probability(total > 0 ? mode.probability / total : 1.0 / num_modes);
+        pm->set_probability(total > 0 ? mode.probability / total : 1.0 / modes);
         double px = now.x, py = now.y;
         double heading = start_heading;
         for (size_t k = 0; k < mode.positions.size(); ++k) {

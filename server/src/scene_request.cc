@@ -186,7 +186,11 @@ SceneRequest BuildSceneRequest(const v1::PredictRequest& r, const ForecastPolicy
       skip(v1::FORECAST_SKIP_REASON_NOT_REQUESTED, "not in target_actor_ids");
       continue;
     }
-    if (forecast_types.count(a.type()) == 0) {
+    const auto kinematic =
+        std::find_if(policy.kinematic_forecasts.begin(), policy.kinematic_forecasts.end(),
+                     [&](const KinematicForecast& f) { return f.type == a.type(); });
+    const bool by_network = forecast_types.count(a.type()) > 0;
+    if (!by_network && kinematic == policy.kinematic_forecasts.end()) {
       skip(v1::FORECAST_SKIP_REASON_ACTOR_TYPE_NOT_FORECAST,
            absl::StrFormat("%s is not a forecast type", v1::ActorType_Name(a.type())));
       continue;
@@ -213,7 +217,11 @@ SceneRequest BuildSceneRequest(const v1::PredictRequest& r, const ForecastPolicy
         continue;
       }
     }
-    out.targets.push_back(out.track_of_actor[i]);
+    if (by_network) {
+      out.targets.push_back(out.track_of_actor[i]);
+    } else {
+      out.kinematic_targets.push_back({out.track_of_actor[i], kinematic->method});
+    }
   }
   w.target_indices.assign(out.targets.begin(), out.targets.end());
   return out;

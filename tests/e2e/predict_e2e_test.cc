@@ -57,10 +57,9 @@ TEST_F(PredictE2E, DemoSceneHasForecastsOfTheRightShape) {
   EXPECT_EQ(p.model().weights_sha256().size(), 64u);
   // Every actor exactly once, in request order.
   ASSERT_EQ(p.forecasts_size() + p.skipped_actors_size(), request.actors_size());
-  EXPECT_EQ(p.forecasts_size(), 4);  // The four motor vehicles.
-  ASSERT_EQ(p.skipped_actors_size(), 1);
-  EXPECT_EQ(p.skipped_actors(0).actor_id(), "ped-1");
-  EXPECT_EQ(p.skipped_actors(0).reason(), v1::FORECAST_SKIP_REASON_ACTOR_TYPE_NOT_FORECAST);
+  // The four motor vehicles by the network, the pedestrian kinematically.
+  EXPECT_EQ(p.forecasts_size(), 5);
+  EXPECT_EQ(p.skipped_actors_size(), 0);
 
   for (const v1::ActorForecast& f : p.forecasts()) {
     SCOPED_TRACE(f.actor_id());
@@ -70,7 +69,14 @@ TEST_F(PredictE2E, DemoSceneHasForecastsOfTheRightShape) {
     }
     ASSERT_NE(actor, nullptr);
     EXPECT_EQ(f.actor_type(), actor->type());
-    ASSERT_EQ(f.modes_size(), 6);
+    if (f.actor_type() == v1::ACTOR_TYPE_PEDESTRIAN) {
+      EXPECT_EQ(f.method(), v1::FORECAST_METHOD_CONSTANT_VELOCITY);
+      ASSERT_EQ(f.modes_size(), 1);
+      EXPECT_EQ(f.modes(0).probability(), 1.0);
+    } else {
+      EXPECT_EQ(f.method(), v1::FORECAST_METHOD_LANERCNN);
+      ASSERT_EQ(f.modes_size(), 6);
+    }
     double sum = 0;
     for (int m = 0; m < f.modes_size(); ++m) {
       const v1::ForecastMode& mode = f.modes(m);
@@ -303,7 +309,7 @@ TEST_F(PredictE2E, StreamAnswersEveryTickInOrderAndSurvivesABadTick) {
     } else {
       EXPECT_EQ(s.status().code(), 0);
       ASSERT_TRUE(s.has_response());
-      EXPECT_EQ(s.response().forecasts_size(), 4);
+      EXPECT_EQ(s.response().forecasts_size(), 5);  // Four vehicles and the pedestrian.
       EXPECT_EQ(s.response().forecasts(0).modes_size(), 1);
     }
   }

@@ -351,7 +351,7 @@ TEST(SecurityE2E, VanishingClientsAndTinyDeadlinesLeaveTheServerHealthy) {
   EXPECT_EQ(health.value, client::Health::kServing);
   auto ok = c.Predict(demo);
   ASSERT_TRUE(ok.ok()) << ok.error.ToString();
-  EXPECT_EQ(ok.value.forecasts_size(), 4);  // The demo scene's four motor vehicles.
+  EXPECT_EQ(ok.value.forecasts_size(), 5);  // The demo scene's four vehicles and its pedestrian.
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 #include "lanercnn/server/config.h"
 
 #include <algorithm>
+#include <map>
 #include <filesystem>
 #include <thread>
 
@@ -46,6 +47,32 @@ TEST(Config, JsonKeysApplyNestedAndFlat) {
   EXPECT_TRUE(c.forecast_policy.skip_stationary);
   EXPECT_EQ(c.tls.key_file, "k.pem");
   EXPECT_TRUE(ValidateConfig(c).ok());
+}
+
+TEST(Config, KinematicForecastsReplaceTheDefaultTable) {
+  ServerConfig c;
+  EXPECT_EQ(c.forecast_policy.kinematic_forecasts.size(), 3u);
+  ASSERT_TRUE(ParseConfigJson(
+                  R"({"forecast_policy": {"kinematic_forecasts": {"pedestrian": "ctrv",
+                                                                  "unknown": "CONSTANT_VELOCITY"}}})",
+                  c)
+                  .ok());
+  ASSERT_EQ(c.forecast_policy.kinematic_forecasts.size(), 2u);
+  std::map<v1::ActorType, v1::ForecastMethod> by_type;
+  for (const KinematicForecast& f : c.forecast_policy.kinematic_forecasts) by_type[f.type] = f.method;
+  EXPECT_EQ(by_type.at(v1::ACTOR_TYPE_PEDESTRIAN), v1::FORECAST_METHOD_CTRV);
+  EXPECT_EQ(by_type.at(v1::ACTOR_TYPE_UNKNOWN), v1::FORECAST_METHOD_CONSTANT_VELOCITY);
+  const v1::ForecastPolicy p = ToProto(c.forecast_policy);
+  ASSERT_EQ(p.kinematic_forecasts_size(), 2);
+  auto message = [&](const char* json) { return std::string(ParseConfigJson(json, c).message()); };
+  EXPECT_NE(message(R"({"forecast_policy": {"kinematic_forecasts": {"pedestrian": "lanercnn"}}})")
+                .find("kinematic_forecasts.pedestrian: unknown kinematic forecaster 'lanercnn'"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"forecast_policy": {"kinematic_forecasts": {"horse": "ctrv"}}})").find("horse"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"forecast_policy": {"kinematic_forecasts": ["pedestrian"]}})")
+                .find("kinematic_forecasts"),
+            std::string::npos);
 }
 
 TEST(Config, MistakesAreNamed) {

@@ -98,6 +98,7 @@ TEST(SceneRequest, SkipReasonsFollowThePolicyInOrder) {
   r.add_target_actor_ids("moving");
   ForecastPolicy policy;
   policy.skip_stationary = true;
+  policy.kinematic_forecasts.clear();  // Pedestrians are context only.
   const SceneRequest s = BuildSceneRequest(r, policy, GridSpec{});
   EXPECT_EQ(s.window.tracks.size(), 5u);  // Every actor is context.
   std::map<int, v1::ForecastSkipReason> reasons;
@@ -109,6 +110,36 @@ TEST(SceneRequest, SkipReasonsFollowThePolicyInOrder) {
   EXPECT_EQ(reasons.count(3), 0u);
   ASSERT_EQ(s.targets.size(), 1u);
   EXPECT_EQ(s.actor_of_track[s.targets[0]], 3);
+}
+
+TEST(SceneRequest, RoadUsersOffTheLaneGraphGoToTheirKinematicForecaster) {
+  v1::PredictRequest r;
+  r.set_map_id("m");
+  *r.add_actors() = Track("ped", v1::ACTOR_TYPE_PEDESTRIAN, 0, 100'000, 20, 1.0);
+  *r.add_actors() = Track("car", v1::ACTOR_TYPE_VEHICLE, 0, 100'000, 20, 8.0);
+  *r.add_actors() = Track("moto", v1::ACTOR_TYPE_MOTORCYCLIST, 0, 100'000, 20, 6.0);
+  *r.add_actors() = Track("bike", v1::ACTOR_TYPE_CYCLIST, 0, 100'000, 20, 4.0);
+  *r.add_actors() = Track("thing", v1::ACTOR_TYPE_UNKNOWN, 0, 100'000, 20, 4.0);
+  *r.add_actors() = Track("new-ped", v1::ACTOR_TYPE_PEDESTRIAN, 1'900'000, 100'000, 1, 1.0);
+  const SceneRequest s = BuildSceneRequest(r, ForecastPolicy{}, GridSpec{});
+  ASSERT_EQ(s.targets.size(), 1u);
+  EXPECT_EQ(s.actor_of_track[s.targets[0]], 1);
+  ASSERT_EQ(s.kinematic_targets.size(), 3u);
+  EXPECT_EQ(s.actor_of_track[s.kinematic_targets[0].track], 0);
+  EXPECT_EQ(s.kinematic_targets[0].method, v1::FORECAST_METHOD_CONSTANT_VELOCITY);
+  EXPECT_EQ(s.actor_of_track[s.kinematic_targets[1].track], 2);
+  EXPECT_EQ(s.kinematic_targets[1].method, v1::FORECAST_METHOD_CTRV);
+  EXPECT_EQ(s.actor_of_track[s.kinematic_targets[2].track], 3);
+  std::map<int, v1::ForecastSkipReason> reasons;
+  for (const SkipDecision& d : s.skipped) reasons[d.actor] = d.reason;
+  EXPECT_EQ(reasons.at(4), v1::FORECAST_SKIP_REASON_ACTOR_TYPE_NOT_FORECAST);
+  EXPECT_EQ(reasons.at(5), v1::FORECAST_SKIP_REASON_TOO_FEW_STATES) << "the same history rule";
+  // A type in both lists goes to the network.
+  ForecastPolicy both;
+  both.forecast_actor_types.push_back(v1::ACTOR_TYPE_CYCLIST);
+  const SceneRequest b = BuildSceneRequest(r, both, GridSpec{});
+  EXPECT_EQ(b.targets.size(), 2u);
+  EXPECT_EQ(b.kinematic_targets.size(), 2u);
 }
 
 TEST(SceneRequest, StatesOlderThanTheHistoryWindowAreIgnored) {

@@ -26,68 +26,17 @@
 #include "lanercnn/eval/prediction.h"
 #include "lanercnn/eval/predictor.h"
 #include "lanercnn/mapdb/lane_graph.h"
+#include "lanercnn/model/kinematics.h"
 #include "lanercnn/scenes/windows.h"
 
 namespace lanercnn::eval {
 
-// Below this speed an actor counts as stopped: no yaw rate (CTRV) and a
-// stationary forecast (lane following).
-inline constexpr double kStationarySpeedMps = 0.5;
-
-// How the present motion state is read off the past steps.
-struct MotionEstimateOptions {
-  // Use the present step's vx/vy when the source gives them.
-  bool use_given_velocity = true;
-  // Otherwise (or when false above): the velocity is the least-squares slope
-  // of position over time through the last `velocity_fit_steps` valid past
-  // steps (2 = the difference of the last two). 5 was the best trade-off on
-  // real data (docs/evaluation.md, "Baselines").
-  int velocity_fit_steps = 5;
-  // Use given headings (INTERACTION psi_rad) for the present heading and the
-  // yaw rate; otherwise headings come from the positions.
-  bool use_given_heading = true;
-  // The yaw rate is the least-squares slope of the unwrapped heading over
-  // the latest `yaw_fit_steps` valid past steps that carry a given heading...
-  int yaw_fit_steps = 5;
-  // ... or, without given headings, over the directions of the
-  // velocity_fit_steps-long position fits ending at each of the latest
-  // `yaw_fit_blocks` valid steps (each direction is exactly the tangent at
-  // its block's mean time on a circle, so the rate is exact there).
-  int yaw_fit_blocks = 10;
-  // A fit slower than this gives no heading (its direction is jitter).
-  double min_heading_speed_mps = kStationarySpeedMps;
-  // |yaw rate| is clamped to this (rad/s); a jittery heading otherwise makes
-  // CTRV draw loops.
-  double max_yaw_rate = 1.0;
-  double stationary_speed_mps = kStationarySpeedMps;
-};
-
-// The present motion state of one track, from its past steps only.
-struct MotionState {
-  int present_index = 0;     // The last valid past step (normally past_steps - 1).
-  mapdb::Point2 position;    // Position at present_index.
-  double vx = 0.0;           // Map-frame velocity, m/s.
-  double vy = 0.0;
-  double speed = 0.0;        // |(vx, vy)|.
-  bool velocity_given = false;  // vx/vy came from the source, not from positions.
-  // Direction of travel: the given heading at the present when there is one
-  // (and use_given_heading), else the velocity's direction, else the last
-  // displacement heading advanced by yaw_rate to the present; 0 when nothing
-  // gives a heading (a stopped actor with no heading field).
-  double heading = 0.0;
-  bool heading_known = false;
-  double yaw_rate = 0.0;     // rad/s; 0 when stopped or fewer than 2 headings.
-  // Speed along `heading` (CTRV's v): -speed when the velocity points against
-  // the heading (reversing). Without given vx/vy it is the fitted speed
-  // corrected for the arc at yaw_rate, so it is exact on a circle.
-  double speed_along_heading = 0.0;
-  bool stationary = false;   // speed < stationary_speed_mps.
-};
-
-// InvalidArgument when `track` has fewer than past_steps entries, dt is not
-// positive and finite, or no past step is valid.
-absl::StatusOr<MotionState> EstimateMotion(const scenes::WindowTrack& track, int past_steps,
-                                           double dt, const MotionEstimateOptions& options = {});
+// The motion state and the kinematic rollouts are model/'s (kinematics.h),
+// shared with the server's forecasts for road users off the lane graph.
+using model::EstimateMotion;
+using model::kStationarySpeedMps;
+using model::MotionEstimateOptions;
+using model::MotionState;
 
 // 1. Constant velocity: present position + velocity * t. One mode with
 // probability 1 whatever num_modes asks for: the model has one future, and

@@ -69,6 +69,8 @@ struct EvaluationResult {
   // The same targets by the manoeuvre of their ground truth (manoeuvre.h;
   // rows named by ManoeuvreName; its "all" row equals `metrics`' "all" row).
   MetricsAccumulator by_manoeuvre;
+  // The same targets by actor type (rows named by scenes::ActorTypeName).
+  MetricsAccumulator by_actor_type;
 };
 
 absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const EvaluationOptions& options);

@@ -39,10 +39,24 @@ struct ServerLimits {
   double max_distance_from_map = 1000.0;
 };
 
+// An actor type forecast off the lane graph, and by which kinematic model.
+struct KinematicForecast {
+  v1::ActorType type = v1::ACTOR_TYPE_UNSPECIFIED;
+  v1::ForecastMethod method = v1::FORECAST_METHOD_CONSTANT_VELOCITY;
+};
+
 // Which actors are forecast (admin.proto ForecastPolicy; same names).
 struct ForecastPolicy {
+  // By the network.
   std::vector<v1::ActorType> forecast_actor_types = {v1::ACTOR_TYPE_VEHICLE, v1::ACTOR_TYPE_BUS,
                                                      v1::ACTOR_TYPE_TRUCK};
+  // Kinematically (a type also in forecast_actor_types goes to the network).
+  // The defaults are the forecasters that measured best on the shared val
+  // splits per type (docs/server.md, "Forecast policy").
+  std::vector<KinematicForecast> kinematic_forecasts = {
+      {v1::ACTOR_TYPE_PEDESTRIAN, v1::FORECAST_METHOD_CONSTANT_VELOCITY},
+      {v1::ACTOR_TYPE_CYCLIST, v1::FORECAST_METHOD_CONSTANT_VELOCITY},
+      {v1::ACTOR_TYPE_MOTORCYCLIST, v1::FORECAST_METHOD_CTRV}};
   int min_history_states = 2;
   int max_state_age_ms = 150;
   bool skip_stationary = false;
@@ -127,6 +141,9 @@ std::optional<double> CgroupCpuQuota(const std::optional<std::string>& cpu_max,
 // ActorType names as in the proto ("ACTOR_TYPE_VEHICLE"), also accepted
 // without the prefix in any case ("vehicle").
 absl::Status ParseActorType(std::string_view name, v1::ActorType& out);
+// The kinematic forecasters by name: "constant_velocity" or "ctrv" (also
+// "FORECAST_METHOD_CTRV"), any case.
+absl::Status ParseForecastMethod(std::string_view name, v1::ForecastMethod& out);
 
 v1::ServerLimits ToProto(const ServerLimits& limits);
 v1::ForecastPolicy ToProto(const ForecastPolicy& policy);

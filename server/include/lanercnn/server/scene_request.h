@@ -15,8 +15,10 @@
 // Only actors valid at the present step are window tracks (context for every
 // forecast). Forecast targets are the tracks that pass the ForecastPolicy
 // checks that need no map, in this order: requested (target_actor_ids), a
-// forecast type, min_history_states inside the history window, latest state
-// at most max_state_age_ms old, and not stationary (when skip_stationary).
+// forecast type (the network's, else a kinematic one), min_history_states
+// inside the history window, latest state at most max_state_age_ms old, and
+// not stationary (when skip_stationary). Network targets go to `targets`,
+// kinematic ones to `kinematic_targets` with their forecaster.
 #ifndef LANERCNN_SERVER_SCENE_REQUEST_H_
 #define LANERCNN_SERVER_SCENE_REQUEST_H_
 
@@ -43,11 +45,17 @@ struct SkipDecision {
   std::string message;
 };
 
+struct KinematicTarget {
+  int32_t track = 0;
+  v1::ForecastMethod method = v1::FORECAST_METHOD_CONSTANT_VELOCITY;
+};
+
 struct SceneRequest {
   scenes::Window window;
   std::vector<int32_t> track_of_actor;  // Request actor -> window track, or -1.
   std::vector<int> actor_of_track;      // Window track -> request actor.
-  std::vector<int32_t> targets;         // Window tracks to forecast, in request order.
+  std::vector<int32_t> targets;         // Window tracks the network forecasts, in request order.
+  std::vector<KinematicTarget> kinematic_targets;  // In request order.
   std::vector<SkipDecision> skipped;    // Actors already decided not to forecast.
   int64_t reference_time_us = 0;
 };
