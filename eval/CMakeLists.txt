@@ -3,5 +3,4 @@ lanercnn_add_library(lanercnn_eval ${CMAKE_CURRENT_SOURCE_DIR}
   PRIVATE_DEPS nlohmann_json::nlohmann_json)
 
 add_executable(lanercnn-eval ${CMAKE_CURRENT_SOURCE_DIR}/tools/eval_cli.cc)
-target_link_libraries(lanercnn-eval PRIVATE lanercnn_eval CLI11::CLI11 nlohmann_json::nlohmann_json)
-target_compile_definitions(lanercnn-eval PRIVATE LANERCNN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_link_libraries(lanercnn-eval PRIVATE lanercnn_eval lanercnn_base CLI11::CLI11 nlohmann_json::nlohmann_json)

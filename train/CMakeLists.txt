@@ -23,10 +23,9 @@ add_library(lanercnn_train_core STATIC
   ${_train_dir}/src/validation.cc)
 target_include_directories(lanercnn_train_core PUBLIC ${_train_dir}/include PRIVATE ${_train_dir}/src)
 target_link_libraries(lanercnn_train_core
-  PUBLIC lanercnn_model lanercnn_scenes lanercnn_mapdb absl::status absl::statusor absl::strings
+  PUBLIC lanercnn_base lanercnn_model lanercnn_scenes lanercnn_mapdb absl::status absl::statusor absl::strings
          absl::str_format lanercnn_options
   PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB OpenMP::OpenMP_CXX)
-target_compile_definitions(lanercnn_train_core PRIVATE LANERCNN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 add_executable(lanercnn-train ${_train_dir}/tools/train_cli.cc)
 target_link_libraries(lanercnn-train PRIVATE lanercnn_train_core CLI11::CLI11

@@ -67,8 +67,7 @@ std::string PredictionJsonLine(const scenes::Window& window, const scenes::Windo
 absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const EvaluationOptions& options) {
   const auto start = Clock::now();
   if (auto s = ValidateMetricsOptions(options.metrics); !s.ok()) return s;
-  auto splits = scenes::SplitTable::Load(options.splits_dir.empty() ? scenes::DefaultSplitsDir()
-                                                                    : options.splits_dir);
+  auto splits = scenes::SplitTable::LoadOrBuiltin(options.splits_dir);
   if (!splits.ok()) return splits.status();
   std::unique_ptr<mapdb::MapStore> store;
   if (!options.map_store.empty() && predictor.uses_map()) {

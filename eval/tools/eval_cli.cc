@@ -25,6 +25,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_format.h"
+#include "lanercnn/base/data_path.h"
 #include "lanercnn/eval/baselines.h"
 #include "lanercnn/eval/lanercnn_predictor.h"
 #include "lanercnn/eval/harness.h"
@@ -41,10 +42,7 @@ int Fail(const absl::Status& s) {
   return 1;
 }
 
-std::string DefaultDataDir() {
-  const char* env = std::getenv("LANERCNN_DATA");
-  return env && *env ? env : "../shared/data";
-}
+std::string DefaultDataDir() { return base::DataRoot().string(); }
 
 absl::StatusOr<std::vector<scenes::Source>> ParseSources(const std::string& list) {
   std::vector<scenes::Source> out;
@@ -317,14 +315,14 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--max-windows-per-track", run.max_windows_per_track, "Cap per target actor; 0 = none")->default_val(0);
   run_cmd->add_option("--windows", run.windows_file, "File with one window id per line to evaluate");
   run_cmd->add_option("--maps", run.maps, "Map store (filled on demand)")->default_val(run.maps);
-  run_cmd->add_option("--splits", run.splits, "Folder of split files (default: the repository's scenes/splits)");
+  run_cmd->add_option("--splits", run.splits, "Folder of split files (default: the committed split, built in)");
   run_cmd->add_option("--out", run.out, "Folder for metrics.md, metrics.json and pictures")->default_val(run.out);
   run_cmd->add_option("--predictions", run.predictions, "Write every prediction as JSON lines here");
   run_cmd->add_option("--render", run.render, "Render the first N evaluated windows to SVG")->default_val(0);
   run_cmd->add_option("--render-window", run.render_windows, "Render this window id (repeatable)");
 
   std::string data = DefaultDataDir(), sources = "interaction,sind,ngsim,highd,exid,argoverse1,argoverse2,argoverse2_sensor";
-  std::string out = (std::filesystem::path(LANERCNN_SOURCE_DIR) / "scenes" / "splits").string();
+  std::string out = "scenes/splits";  // Run from the repository root.
   auto* splits_cmd = app.add_subcommand("write-splits", "Write the split files (done once; they are committed)");
   splits_cmd->add_option("--data", data, "Data folder")->default_val(data);
   splits_cmd->add_option("--sources", sources, "Comma list of sources")->default_val(sources);

@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "absl/strings/str_format.h"
+#include "builtin_splits.h"
 
 namespace lanercnn::scenes {
 
@@ -102,6 +103,37 @@ std::string MakeSplitFile(std::string_view source, const std::map<std::string, S
   return out.str();
 }
 
+absl::Status SplitTable::AddFile(std::string_view source, std::string_view text,
+                                 std::string_view file_label) {
+  int line_number = 0;
+  for (std::string_view rest = text; !rest.empty();) {
+    const size_t end = rest.find('\n');
+    std::string_view line = rest.substr(0, end);
+    rest = end == std::string_view::npos ? std::string_view() : rest.substr(end + 1);
+    ++line_number;
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    if (line.empty() || line[0] == '#') continue;
+    const size_t space = line.find(' ');
+    if (space == std::string_view::npos || space + 1 >= line.size()) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "%s:%d: expected '<train|val> <recording id>'", file_label, line_number));
+    }
+    auto split = ParseSplit(line.substr(0, space));
+    if (!split.ok() || *split == Split::kAll) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "%s:%d: split must be train or val, got '%s'", file_label, line_number,
+          line.substr(0, space)));
+    }
+    auto [it, inserted] = splits_.emplace(
+        std::make_pair(std::string(source), std::string(line.substr(space + 1))), *split);
+    if (!inserted) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "%s:%d: recording '%s' is listed twice", file_label, line_number, it->first.second));
+    }
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<SplitTable> SplitTable::Load(const std::filesystem::path& dir) {
   SplitTable table;
   std::error_code ec;
@@ -114,32 +146,28 @@ absl::StatusOr<SplitTable> SplitTable::Load(const std::filesystem::path& dir) {
   }
   std::sort(files.begin(), files.end());
   for (const auto& file : files) {
-    const std::string source = file.stem().string();
-    std::ifstream in(file);
-    std::string line;
-    int line_number = 0;
-    while (std::getline(in, line)) {
-      ++line_number;
-      if (line.empty() || line[0] == '#') continue;
-      const size_t space = line.find(' ');
-      if (space == std::string::npos || space + 1 >= line.size()) {
-        return absl::InvalidArgumentError(absl::StrFormat(
-            "%s:%d: expected '<train|val> <recording id>'", file.string(), line_number));
-      }
-      auto split = ParseSplit(line.substr(0, space));
-      if (!split.ok() || *split == Split::kAll) {
-        return absl::InvalidArgumentError(absl::StrFormat(
-            "%s:%d: split must be train or val, got '%s'", file.string(), line_number,
-            line.substr(0, space)));
-      }
-      auto [it, inserted] = table.splits_.emplace(std::make_pair(source, line.substr(space + 1)), *split);
-      if (!inserted) {
-        return absl::InvalidArgumentError(absl::StrFormat(
-            "%s:%d: recording '%s' is listed twice", file.string(), line_number, it->first.second));
-      }
+    std::ifstream in(file, std::ios::binary);
+    std::stringstream text;
+    text << in.rdbuf();
+    if (absl::Status s = table.AddFile(file.stem().string(), text.str(), file.string()); !s.ok()) {
+      return s;
     }
   }
   return table;
+}
+
+SplitTable SplitTable::Builtin() {
+  SplitTable table;
+  for (const internal::BuiltinSplitFile& f : internal::BuiltinSplitFiles()) {
+    // The committed files are checked by the tests; a bad one fails them.
+    (void)table.AddFile(f.source, f.text, absl::StrFormat("scenes/splits/%s.txt", f.source));
+  }
+  return table;
+}
+
+absl::StatusOr<SplitTable> SplitTable::LoadOrBuiltin(const std::filesystem::path& dir) {
+  if (dir.empty()) return Builtin();
+  return Load(dir);
 }
 
 std::optional<Split> SplitTable::Of(std::string_view source, std::string_view recording_id) const {
@@ -154,8 +182,5 @@ bool SplitTable::In(Split split, std::string_view source, std::string_view recor
   return s.has_value() && *s == split;
 }
 
-std::filesystem::path DefaultSplitsDir() {
-  return std::filesystem::path(LANERCNN_SOURCE_DIR) / "scenes" / "splits";
-}
 
 }  // namespace lanercnn::scenes

@@ -54,10 +54,19 @@ TEST(SplitTableTest, LoadsFilesAndReportsBadLines) {
   EXPECT_THAT(bad.status().message(), ::testing::HasSubstr("bad.txt:2"));
 }
 
-TEST(SplitTableTest, ShippedSplitsLoad) {
-  auto table = SplitTable::Load(DefaultSplitsDir());
-  ASSERT_TRUE(table.ok()) << table.status();
-  EXPECT_GT(table->size(), 0u);
+TEST(SplitTableTest, TheBuiltinSplitIsTheCommittedFiles) {
+  auto files = SplitTable::Load(lanercnn::testing::SourcePath("scenes/splits"));
+  ASSERT_TRUE(files.ok()) << files.status();
+  const SplitTable builtin = SplitTable::Builtin();
+  EXPECT_GT(builtin.size(), 1000u);
+  EXPECT_EQ(builtin.size(), files->size());
+  EXPECT_EQ(builtin.Of("interaction", "DR_USA_Intersection_MA/vehicle_tracks_002"),
+            files->Of("interaction", "DR_USA_Intersection_MA/vehicle_tracks_002"));
+  EXPECT_EQ(builtin.Of("sind", "CHN_SIND-8101_1_T-75"), Split::kTrain);
+  auto empty = SplitTable::LoadOrBuiltin({});
+  ASSERT_TRUE(empty.ok());
+  EXPECT_EQ(empty->size(), builtin.size());
+  EXPECT_FALSE(SplitTable::LoadOrBuiltin("/nonexistent/splits").ok());
 }
 
 }  // namespace

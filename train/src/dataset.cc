@@ -72,8 +72,7 @@ ShardResult PrepareRecording(const DatasetSpec& spec, mapdb::MapStore& store,
 
 absl::StatusOr<SampleSet> SampleSet::Prepare(const DatasetSpec& spec,
                                              const std::function<void(const std::string&)>& log) {
-  auto splits = scenes::SplitTable::Load(spec.splits_dir.empty() ? scenes::DefaultSplitsDir()
-                                                                 : spec.splits_dir);
+  auto splits = scenes::SplitTable::LoadOrBuiltin(spec.splits_dir);
   if (!splits.ok()) return splits.status();
   auto listed = scenes::ListSplitRecordings(spec.data_dir, spec.sources, spec.split, *splits);
   if (!listed.ok()) return listed.status();

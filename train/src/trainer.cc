@@ -11,6 +11,7 @@
 #include <omp.h>
 
 #include "absl/strings/str_format.h"
+#include "lanercnn/base/data_path.h"
 #include "lanercnn/train/dataset.h"
 #include "lanercnn/train/epoch_order.h"
 #include "lanercnn/train/native_backend.h"
@@ -52,13 +53,7 @@ absl::StatusOr<DatasetSpec> TrainSetSpec(const TrainConfig& c) {
     if (!s.ok()) return s.status();
     spec.sources.push_back(*s);
   }
-  if (!c.data_dir.empty()) {
-    spec.data_dir = c.data_dir;
-  } else if (const char* env = std::getenv("LANERCNN_DATA"); env != nullptr && *env) {
-    spec.data_dir = env;
-  } else {
-    spec.data_dir = std::filesystem::path(LANERCNN_SOURCE_DIR) / ".." / "shared" / "data";
-  }
+  spec.data_dir = c.data_dir.empty() ? base::DataRoot() : std::filesystem::path(c.data_dir);
   spec.splits_dir = c.splits_dir;
   spec.map_store = c.map_store;
   spec.cache_dir = c.cache_dir;

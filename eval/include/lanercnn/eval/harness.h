@@ -41,7 +41,7 @@ struct EvaluationOptions {
   std::filesystem::path data_dir;
   std::vector<scenes::Source> sources;
   scenes::Split split = scenes::Split::kVal;
-  std::filesystem::path splits_dir;  // Empty: scenes::DefaultSplitsDir().
+  std::filesystem::path splits_dir;  // Empty: the built-in committed split.
   scenes::WindowOptions windows;
   // When set, only these window ids are evaluated (all others are skipped).
   std::optional<std::set<std::string>> window_ids;

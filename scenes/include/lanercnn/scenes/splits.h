@@ -48,6 +48,11 @@ class SplitTable {
  public:
   // Reads every <source>.txt in `dir`. Errors name the file and line.
   static absl::StatusOr<SplitTable> Load(const std::filesystem::path& dir);
+  // The committed scenes/splits files, compiled into the library: a built
+  // tool needs no source tree to know the split.
+  static SplitTable Builtin();
+  // Load(dir), or Builtin() when `dir` is empty (the tools' --splits unset).
+  static absl::StatusOr<SplitTable> LoadOrBuiltin(const std::filesystem::path& dir);
   // kTrain or kVal; nullopt when the recording is not listed.
   std::optional<Split> Of(std::string_view source, std::string_view recording_id) const;
   // Whether `recording_id` belongs to `split` (kAll: listed or not).
@@ -55,11 +60,11 @@ class SplitTable {
   size_t size() const { return splits_.size(); }
 
  private:
+  // Adds the lines of one split file; errors name `file_label` and the line.
+  absl::Status AddFile(std::string_view source, std::string_view text, std::string_view file_label);
+
   std::map<std::pair<std::string, std::string>, Split, std::less<>> splits_;
 };
-
-// <source tree>/scenes/splits, compiled in; tools take --splits to override.
-std::filesystem::path DefaultSplitsDir();
 
 }  // namespace lanercnn::scenes
 

@@ -36,7 +36,7 @@ namespace lanercnn::train {
 
 struct DatasetSpec {
   std::filesystem::path data_dir;
-  std::filesystem::path splits_dir;  // Empty: scenes::DefaultSplitsDir().
+  std::filesystem::path splits_dir;  // Empty: the built-in committed split.
   std::filesystem::path map_store;
   std::filesystem::path cache_dir;
   std::vector<scenes::Source> sources;

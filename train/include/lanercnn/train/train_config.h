@@ -22,7 +22,7 @@ struct TrainConfig {
   // Data.
   std::string data_dir;                 // Empty: $LANERCNN_DATA, else ../shared/data.
   std::vector<std::string> sources = {"interaction"};
-  std::string splits_dir;               // Empty: scenes::DefaultSplitsDir().
+  std::string splits_dir;               // Empty: the built-in committed split.
   std::string map_store = "out/train/maps.db";  // Filled on demand from the map files.
   std::string cache_dir = "out/train/cache";
   int window_stride_steps = 10;         // Train windows' presents this far apart.

@@ -53,8 +53,8 @@ void RequestStop();
 // The train and val sets a config describes: train windows of the train
 // split (TrainSamples), val windows of the val split with every track as
 // context (ValSamples, the val_windows sample). The data folder is
-// config.data_dir, else $LANERCNN_DATA, else ../shared/data beside the source
-// tree. InvalidArgument for an unknown source name.
+// config.data_dir, else base::DataRoot() ($LANERCNN_DATA, else
+// ../shared/data). InvalidArgument for an unknown source name.
 absl::StatusOr<DatasetSpec> TrainSetSpec(const TrainConfig& config);
 absl::StatusOr<DatasetSpec> ValSetSpec(const TrainConfig& config);
 
