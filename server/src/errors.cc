@@ -22,7 +22,7 @@ google::rpc::Status RpcError::ToRpcStatus() const {
   google::rpc::Status status;
   status.set_code(static_cast<int>(code));
   status.set_message(base::EchoSafe(message, kMaxErrorMessageBytes));
-  if (code == grpc::StatusCode::OK) return status;
+  if (code == absl::StatusCode::kOk) return status;
   google::rpc::ErrorInfo info;
   info.set_reason(ReasonName(reason));
   info.set_domain(kErrorDomain);
@@ -73,15 +73,9 @@ google::rpc::Status RpcError::ToRpcStatus() const {
   return status;
 }
 
-grpc::Status RpcError::ToGrpcStatus() const {
-  if (code == grpc::StatusCode::OK) return grpc::Status::OK;
-  const google::rpc::Status status = ToRpcStatus();
-  return grpc::Status(code, status.message(), status.SerializeAsString());
-}
-
 RpcError InvalidArgument(std::vector<FieldViolation> violations) {
   RpcError e;
-  e.code = grpc::StatusCode::INVALID_ARGUMENT;
+  e.code = absl::StatusCode::kInvalidArgument;
   e.reason = v1::ERROR_REASON_INVALID_FIELD;
   for (FieldViolation& v : violations) e.AddViolation(std::move(v.field), std::move(v.description));
   const size_t n = e.violations.size() + static_cast<size_t>(e.omitted_violations);
@@ -103,7 +97,7 @@ RpcError InvalidField(std::string field, std::string description) {
 RpcError LimitExceeded(std::string limit, int64_t limit_value, int64_t value, std::string field,
                        std::string description) {
   RpcError e;
-  e.code = grpc::StatusCode::RESOURCE_EXHAUSTED;
+  e.code = absl::StatusCode::kResourceExhausted;
   e.reason = v1::ERROR_REASON_LIMIT_EXCEEDED;
   e.message = absl::StrFormat("%s: %s (limit %s = %d)", field, description, limit, limit_value);
   e.metadata["limit"] = limit;
@@ -116,7 +110,7 @@ RpcError LimitExceeded(std::string limit, int64_t limit_value, int64_t value, st
 
 RpcError MapNotFound(const std::string& map_id) {
   RpcError e;
-  e.code = grpc::StatusCode::NOT_FOUND;
+  e.code = absl::StatusCode::kNotFound;
   e.reason = v1::ERROR_REASON_MAP_NOT_FOUND;
   e.message = absl::StrFormat("no map with id '%s'", map_id);
   e.metadata["map_id"] = map_id;
@@ -127,7 +121,7 @@ RpcError MapNotFound(const std::string& map_id) {
 
 RpcError Unavailable(v1::ErrorReason reason, std::string message, double retry_seconds) {
   RpcError e;
-  e.code = grpc::StatusCode::UNAVAILABLE;
+  e.code = absl::StatusCode::kUnavailable;
   e.reason = reason;
   e.message = std::move(message);
   e.retry_delay_seconds = retry_seconds;
@@ -136,7 +130,7 @@ RpcError Unavailable(v1::ErrorReason reason, std::string message, double retry_s
 
 RpcError QueueFull(int64_t queue_depth) {
   RpcError e;
-  e.code = grpc::StatusCode::RESOURCE_EXHAUSTED;
+  e.code = absl::StatusCode::kResourceExhausted;
   e.reason = v1::ERROR_REASON_QUEUE_FULL;
   e.message = absl::StrFormat("prediction queue is full (%d waiting); retry later", queue_depth);
   e.metadata["queue_depth"] = std::to_string(queue_depth);
@@ -146,7 +140,7 @@ RpcError QueueFull(int64_t queue_depth) {
 
 RpcError DeadlineExceeded(std::string stage, std::string before) {
   RpcError e;
-  e.code = grpc::StatusCode::DEADLINE_EXCEEDED;
+  e.code = absl::StatusCode::kDeadlineExceeded;
   e.reason = v1::ERROR_REASON_DEADLINE;
   e.message = absl::StrFormat("deadline passed before %s (stage %s)", before, stage);
   e.metadata["stage"] = std::move(stage);
@@ -155,28 +149,28 @@ RpcError DeadlineExceeded(std::string stage, std::string before) {
 
 RpcError Cancelled() {
   RpcError e;
-  e.code = grpc::StatusCode::CANCELLED;
+  e.code = absl::StatusCode::kCancelled;
   e.message = "cancelled by the client";
   return e;
 }
 
 RpcError CancelledByShutdown() {
   RpcError e;
-  e.code = grpc::StatusCode::CANCELLED;
+  e.code = absl::StatusCode::kCancelled;
   e.message = "cancelled by the server: its drain budget ran out during shutdown";
   return e;
 }
 
 RpcError Internal(std::string message) {
   RpcError e;
-  e.code = grpc::StatusCode::INTERNAL;
+  e.code = absl::StatusCode::kInternal;
   e.message = std::move(message);
   return e;
 }
 
 RpcError Unauthenticated(std::string message) {
   RpcError e;
-  e.code = grpc::StatusCode::UNAUTHENTICATED;
+  e.code = absl::StatusCode::kUnauthenticated;
   e.reason = v1::ERROR_REASON_AUTH_REQUIRED;
   e.message = std::move(message);
   return e;
@@ -184,7 +178,7 @@ RpcError Unauthenticated(std::string message) {
 
 RpcError ReadOnly() {
   RpcError e;
-  e.code = grpc::StatusCode::PERMISSION_DENIED;
+  e.code = absl::StatusCode::kPermissionDenied;
   e.reason = v1::ERROR_REASON_READ_ONLY;
   e.message = "this server is read-only and accepts no writes";
   return e;
@@ -192,7 +186,7 @@ RpcError ReadOnly() {
 
 RpcError FromAbsl(const absl::Status& status, v1::ErrorReason reason) {
   RpcError e;
-  e.code = static_cast<grpc::StatusCode>(static_cast<int>(status.code()));
+  e.code = status.code();
   e.message = std::string(status.message());
   e.reason = reason;
   return e;
@@ -200,26 +194,9 @@ RpcError FromAbsl(const absl::Status& status, v1::ErrorReason reason) {
 
 std::string ReasonName(v1::ErrorReason reason) { return v1::ErrorReason_Name(reason); }
 
-const char* StatusCodeName(int code) {
-  static const char* const kNames[] = {"OK",
-                                       "CANCELLED",
-                                       "UNKNOWN",
-                                       "INVALID_ARGUMENT",
-                                       "DEADLINE_EXCEEDED",
-                                       "NOT_FOUND",
-                                       "ALREADY_EXISTS",
-                                       "PERMISSION_DENIED",
-                                       "RESOURCE_EXHAUSTED",
-                                       "FAILED_PRECONDITION",
-                                       "ABORTED",
-                                       "OUT_OF_RANGE",
-                                       "UNIMPLEMENTED",
-                                       "INTERNAL",
-                                       "UNAVAILABLE",
-                                       "DATA_LOSS",
-                                       "UNAUTHENTICATED"};
+std::string StatusCodeName(int code) {
   if (code < 0 || code > 16) return "UNKNOWN";
-  return kNames[code];
+  return absl::StatusCodeToString(static_cast<absl::StatusCode>(code));
 }
 
 }  // namespace lanercnn::server

@@ -3,6 +3,7 @@
 #include <memory>
 
 #include "absl/strings/str_format.h"
+#include "lanercnn/server/grpc_status.h"
 #include "lanercnn/server/services.h"
 
 namespace lanercnn::server {
@@ -116,7 +117,7 @@ class PredictStreamReactor final : public grpc::ServerBidiReactor<grpc::ByteBuff
     if (core_.open_streams.fetch_add(1) >= core_.config().limits.max_predict_streams) {
       core_.open_streams.fetch_sub(1);
       RpcError full;
-      full.code = grpc::StatusCode::RESOURCE_EXHAUSTED;
+      full.code = absl::StatusCode::kResourceExhausted;
       full.reason = v1::ERROR_REASON_TOO_MANY_STREAMS;
       full.message = absl::StrFormat("all %d PredictStream slots are in use",
                                      core_.config().limits.max_predict_streams);
@@ -208,7 +209,7 @@ class PredictStreamReactor final : public grpc::ServerBidiReactor<grpc::ByteBuff
   void FinishEarly(const RpcError& e) {
     final_code_ = e.code;
     finished_ = true;
-    Finish(e.ToGrpcStatus());
+    Finish(ToGrpcStatus(e));
   }
 
   void StartReadLocked() {
@@ -319,7 +320,7 @@ class PredictStreamReactor final : public grpc::ServerBidiReactor<grpc::ByteBuff
     if (broken_) {
       // A write failed (the client went away): nothing more can be sent.
       if (jobs_ > 0) return;  // Let running ticks finish before ending.
-      final_code_ = grpc::StatusCode::CANCELLED;
+      final_code_ = absl::StatusCode::kCancelled;
       finished_ = true;
       Finish(grpc::Status(grpc::StatusCode::CANCELLED, "the stream broke"));
       return;
@@ -330,11 +331,11 @@ class PredictStreamReactor final : public grpc::ServerBidiReactor<grpc::ByteBuff
       if (context_->IsCancelled()) {
         // gRPC cancels a call whose deadline passed, too: say which it was.
         const bool expired = std::chrono::system_clock::now() >= context_->deadline();
-        final_code_ = expired ? grpc::StatusCode::DEADLINE_EXCEEDED : grpc::StatusCode::CANCELLED;
-        Finish(grpc::Status(final_code_, expired ? "the deadline passed during the stream"
+        final_code_ = expired ? absl::StatusCode::kDeadlineExceeded : absl::StatusCode::kCancelled;
+        Finish(grpc::Status(ToGrpcCode(final_code_), expired ? "the deadline passed during the stream"
                                                  : core_.CancelledError().message));
       } else {
-        final_code_ = grpc::StatusCode::OK;
+        final_code_ = absl::StatusCode::kOk;
         Finish(grpc::Status::OK);
       }
     } else if (draining_) {
@@ -344,7 +345,7 @@ class PredictStreamReactor final : public grpc::ServerBidiReactor<grpc::ByteBuff
                                      "replica",
                                      0.1);
       final_code_ = e.code;
-      Finish(e.ToGrpcStatus());
+      Finish(ToGrpcStatus(e));
     }
   }
 
@@ -367,7 +368,7 @@ class PredictStreamReactor final : public grpc::ServerBidiReactor<grpc::ByteBuff
   bool broken_ = false;
   bool draining_ = false;
   bool done_ = false;
-  grpc::StatusCode final_code_ = grpc::StatusCode::OK;
+  absl::StatusCode final_code_ = absl::StatusCode::kOk;
 };
 
 grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>* ForecasterService::PredictStream(grpc::CallbackServerContext* context) {

@@ -56,7 +56,7 @@ RpcError BadPageToken(const std::string& why) {
 
 RpcError VersionConflict(const std::string& map_id, int64_t expected, int64_t current) {
   RpcError e;
-  e.code = grpc::StatusCode::ABORTED;
+  e.code = absl::StatusCode::kAborted;
   e.reason = v1::ERROR_REASON_VERSION_CONFLICT;
   e.message =
       absl::StrFormat("map '%s' is at version %d, not the expected %d", map_id, current, expected);
@@ -265,7 +265,7 @@ RpcError MapOps::Query(const v1::QueryLanesRequest& r, v1::QueryLanesResponse& o
   const LaneIndex& lanes = **index;
   auto unavailable = [&](int64_t want) {
     RpcError u;
-    u.code = grpc::StatusCode::FAILED_PRECONDITION;
+    u.code = absl::StatusCode::kFailedPrecondition;
     u.reason = v1::ERROR_REASON_MAP_VERSION_UNAVAILABLE;
     u.message = absl::StrFormat("map '%s' version %d is not held (current version %d)%s",
                                 r.map_id(), want, lanes.version(),

@@ -1,4 +1,5 @@
 #include "absl/strings/str_format.h"
+#include "lanercnn/server/grpc_status.h"
 #include "lanercnn/server/services.h"
 
 namespace lanercnn::server {
@@ -139,7 +140,7 @@ class IngestReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
       f.Add("error", e.message);
     }
     LogEvent(e.ok() ? LogLevel::kInfo : LogLevel::kWarn, "rpc", f);
-    Finish(e.ToGrpcStatus());
+    Finish(ToGrpcStatus(e));
   }
 
   ServerCore& core_;

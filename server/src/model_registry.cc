@@ -219,7 +219,7 @@ ModelRegistry::ReloadOutcome ModelRegistry::Reload(std::optional<int64_t> versio
   ReloadOutcome out;
   bool expected = false;
   if (!reloading_.compare_exchange_strong(expected, true)) {
-    out.error.code = grpc::StatusCode::ABORTED;
+    out.error.code = absl::StatusCode::kAborted;
     out.error.reason = v1::ERROR_REASON_RELOAD_IN_PROGRESS;
     out.error.message = "another model reload is in progress";
     out.error.retry_delay_seconds = 1.0;
@@ -248,7 +248,7 @@ ModelRegistry::ReloadOutcome ModelRegistry::Reload(std::optional<int64_t> versio
   auto model = LoadAndWarm(where->first, where->second, &load_s, &warm_s);
   if (!model.ok()) {
     RpcError e;
-    e.code = grpc::StatusCode::FAILED_PRECONDITION;
+    e.code = absl::StatusCode::kFailedPrecondition;
     e.reason = v1::ERROR_REASON_MODEL_LOAD_FAILED;
     e.message = absl::StrFormat("%s; the previous model keeps serving", model.status().message());
     e.metadata["version"] = std::to_string(where->first);

@@ -30,7 +30,7 @@ double NormaliseAngle(double a) {
 
 RpcError VersionUnavailable(const std::string& map_id, int64_t requested, int64_t available) {
   RpcError e;
-  e.code = grpc::StatusCode::FAILED_PRECONDITION;
+  e.code = absl::StatusCode::kFailedPrecondition;
   e.reason = v1::ERROR_REASON_MAP_VERSION_UNAVAILABLE;
   e.message =
       absl::StrFormat("map '%s' version %d is not held by this server (it holds version %d)",

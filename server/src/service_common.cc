@@ -1,6 +1,7 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
+#include "lanercnn/server/grpc_status.h"
 #include "lanercnn/server/services.h"
 
 namespace lanercnn::server {
@@ -29,7 +30,7 @@ bool ByteBufferToString(const grpc::ByteBuffer& bytes, std::string& out) {
 
 RpcError MalformedMessage(const std::string& type, size_t bytes, int64_t message_index) {
   RpcError e;
-  e.code = grpc::StatusCode::INVALID_ARGUMENT;
+  e.code = absl::StatusCode::kInvalidArgument;
   e.reason = v1::ERROR_REASON_MALFORMED_MESSAGE;
   const std::string which =
       message_index >= 0 ? absl::StrFormat("message %d of the stream", message_index)
@@ -61,12 +62,12 @@ void FinishUnary(ServerCore& core, UnaryCall* call, const char* method,
       .Add("code", StatusCodeName(static_cast<int>(error.code)))
       .Add("total_us", static_cast<int64_t>(seconds * 1e6));
   if (!error.ok()) fields.Add("error", error.message);
-  const bool server_fault = error.code == grpc::StatusCode::INTERNAL ||
-                            error.code == grpc::StatusCode::UNKNOWN ||
-                            error.code == grpc::StatusCode::DATA_LOSS;
+  const bool server_fault = error.code == absl::StatusCode::kInternal ||
+                            error.code == absl::StatusCode::kUnknown ||
+                            error.code == absl::StatusCode::kDataLoss;
   LogEvent(server_fault ? LogLevel::kError : (error.ok() ? LogLevel::kInfo : LogLevel::kWarn),
            "rpc", fields);
-  call->Finish(error.ToGrpcStatus());
+  call->Finish(ToGrpcStatus(error));
   core.busy_calls.fetch_sub(1);
 }
 

@@ -142,7 +142,7 @@ TEST(AdminE2E, ReloadSwapsModelsAndKeepsTheOldOneOnFailure) {
 
   // The SIGHUP path reloads the highest version, which is still broken.
   auto hup = ts->server->Reload();
-  EXPECT_EQ(hup.error.code, grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_EQ(hup.error.code, absl::StatusCode::kFailedPrecondition);
   std::filesystem::remove_all(dir / "models" / "3");
   auto hup2 = ts->server->Reload();
   EXPECT_TRUE(hup2.error.ok()) << hup2.error.message;

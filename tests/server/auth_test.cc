@@ -15,12 +15,12 @@ TEST(Auth, NoTokenMeansOpenWrites) {
 
 TEST(Auth, TokenRules) {
   const WriteAuthorizer a("tok", false);
-  EXPECT_EQ(a.CheckHeader("", false).code, grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(a.CheckHeader("", false).code, absl::StatusCode::kUnauthenticated);
   EXPECT_EQ(a.CheckHeader("", false).reason, v1::ERROR_REASON_AUTH_REQUIRED);
-  EXPECT_EQ(a.CheckHeader("tok", true).code, grpc::StatusCode::UNAUTHENTICATED);  // No scheme.
-  EXPECT_EQ(a.CheckHeader("Basic tok", true).code, grpc::StatusCode::UNAUTHENTICATED);
-  EXPECT_EQ(a.CheckHeader("Bearer toke", true).code, grpc::StatusCode::UNAUTHENTICATED);
-  EXPECT_EQ(a.CheckHeader("Bearer to", true).code, grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(a.CheckHeader("tok", true).code, absl::StatusCode::kUnauthenticated);  // No scheme.
+  EXPECT_EQ(a.CheckHeader("Basic tok", true).code, absl::StatusCode::kUnauthenticated);
+  EXPECT_EQ(a.CheckHeader("Bearer toke", true).code, absl::StatusCode::kUnauthenticated);
+  EXPECT_EQ(a.CheckHeader("Bearer to", true).code, absl::StatusCode::kUnauthenticated);
   EXPECT_TRUE(a.CheckHeader("Bearer tok", true).ok());
   EXPECT_TRUE(a.CheckHeader("bearer  tok ", true).ok());
   std::multimap<grpc::string_ref, grpc::string_ref> md;
@@ -31,10 +31,10 @@ TEST(Auth, TokenRules) {
 
 TEST(Auth, ReadOnlyRefusesWhateverTheToken) {
   const WriteAuthorizer a("tok", true);
-  EXPECT_EQ(a.CheckHeader("Bearer tok", true).code, grpc::StatusCode::PERMISSION_DENIED);
+  EXPECT_EQ(a.CheckHeader("Bearer tok", true).code, absl::StatusCode::kPermissionDenied);
   EXPECT_EQ(a.CheckHeader("Bearer tok", true).reason, v1::ERROR_REASON_READ_ONLY);
   EXPECT_EQ(WriteAuthorizer("", true).CheckHeader("", false).code,
-            grpc::StatusCode::PERMISSION_DENIED);
+            absl::StatusCode::kPermissionDenied);
 }
 
 TEST(Auth, ConstantTimeEquals) {
@@ -50,13 +50,13 @@ TEST(Auth, TwoAuthorizationEntriesAreRefused) {
   md.emplace("authorization", "Bearer tok");
   md.emplace("authorization", "Bearer other");
   const RpcError e = a.Check(md);
-  EXPECT_EQ(e.code, grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(e.code, absl::StatusCode::kUnauthenticated);
   EXPECT_NE(e.message.find("more than once"), std::string::npos);
   // Even when both are right: which one counts must not be a guess.
   std::multimap<grpc::string_ref, grpc::string_ref> both;
   both.emplace("authorization", "Bearer tok");
   both.emplace("authorization", "Bearer tok");
-  EXPECT_EQ(a.Check(both).code, grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(a.Check(both).code, absl::StatusCode::kUnauthenticated);
   EXPECT_TRUE(WriteAuthorizer("", false).Check(both).ok());  // No token: open writes.
 }
 

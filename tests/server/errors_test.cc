@@ -2,6 +2,7 @@
 // domain) always, and BadRequest / QuotaFailure / ResourceInfo / RetryInfo
 // where the error has them; the grpc::Status has it in its details.
 #include "lanercnn/server/errors.h"
+#include "lanercnn/server/grpc_status.h"
 
 #include <string>
 #include <vector>
@@ -24,7 +25,7 @@ bool Unpack(const google::rpc::Status& s, T& out) {
 TEST(Errors, InvalidArgumentCarriesBadRequestAndErrorInfo) {
   const RpcError e = InvalidArgument(
       {{"actors[3].states[7].x", "actor 'veh-17': x is NaN"}, {"num_modes", "got 9"}});
-  EXPECT_EQ(e.code, grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(e.code, absl::StatusCode::kInvalidArgument);
   const google::rpc::Status s = e.ToRpcStatus();
   EXPECT_EQ(s.code(), 3);
   google::rpc::BadRequest bad;
@@ -37,7 +38,7 @@ TEST(Errors, InvalidArgumentCarriesBadRequestAndErrorInfo) {
   EXPECT_EQ(info.domain(), "lanercnn.v1");
   EXPECT_NE(e.message.find("2 invalid fields"), std::string::npos);
 
-  const grpc::Status g = e.ToGrpcStatus();
+  const grpc::Status g = ToGrpcStatus(e);
   EXPECT_EQ(g.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   google::rpc::Status parsed;
   ASSERT_TRUE(parsed.ParseFromString(g.error_details()));
@@ -60,7 +61,7 @@ TEST(Errors, EachKindHasItsDetails) {
   google::rpc::ErrorInfo info;
   ASSERT_TRUE(Unpack(DeadlineExceeded("network", "running the model").ToRpcStatus(), info));
   EXPECT_EQ(info.metadata().at("stage"), "network");  // A stage name, not a phrase.
-  EXPECT_TRUE(RpcError{}.ToGrpcStatus().ok());
+  EXPECT_TRUE(ToGrpcStatus(RpcError{}).ok());
 }
 
 TEST(Errors, ViolationsBeyondTheCapAreCounted) {
@@ -72,10 +73,10 @@ TEST(Errors, ViolationsBeyondTheCapAreCounted) {
 
 TEST(Errors, AbslStatusKeepsItsCode) {
   const RpcError e = FromAbsl(absl::NotFoundError("gone"), v1::ERROR_REASON_MAP_NOT_FOUND);
-  EXPECT_EQ(e.code, grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(e.code, absl::StatusCode::kNotFound);
   EXPECT_EQ(e.message, "gone");
-  EXPECT_STREQ(StatusCodeName(8), "RESOURCE_EXHAUSTED");
-  EXPECT_STREQ(StatusCodeName(99), "UNKNOWN");
+  EXPECT_EQ(StatusCodeName(8), "RESOURCE_EXHAUSTED");
+  EXPECT_EQ(StatusCodeName(99), "UNKNOWN");
 }
 
 TEST(Errors, DetailsStayUnderTheTrailerLimitWhateverIsEchoed) {
@@ -90,7 +91,7 @@ TEST(Errors, DetailsStayUnderTheTrailerLimitWhateverIsEchoed) {
   }
   RpcError e = InvalidArgument(std::move(violations));
   e.metadata["actor_id"] = std::string(200000, 'x');
-  const grpc::Status g = e.ToGrpcStatus();
+  const grpc::Status g = ToGrpcStatus(e);
   // The message is percent-encoded (x3 at worst) and the details base64 (x4/3).
   const size_t wire = 3 * g.error_message().size() + (g.error_details().size() * 4 + 2) / 3;
   EXPECT_LT(wire, 6u * 1024) << g.error_message().size() << " + " << g.error_details().size();
@@ -109,7 +110,7 @@ TEST(Errors, DetailsStayUnderTheTrailerLimitWhateverIsEchoed) {
 
 TEST(Errors, AMalformedMessageNamesItsTypeSizeAndPlace) {
   const RpcError e = MalformedMessage("lanercnn.v1.IngestMapRequest", 4, 2);
-  EXPECT_EQ(e.code, grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(e.code, absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(e.reason, v1::ERROR_REASON_MALFORMED_MESSAGE);
   EXPECT_EQ(e.metadata.at("message_index"), "2");
   EXPECT_NE(e.message.find("message 2 of the stream (4 bytes) is not a valid "
@@ -120,7 +121,7 @@ TEST(Errors, AMalformedMessageNamesItsTypeSizeAndPlace) {
 TEST(Errors, TheServersOwnCancellationSaysSo) {
   EXPECT_EQ(Cancelled().message, "cancelled by the client");
   const RpcError e = CancelledByShutdown();
-  EXPECT_EQ(e.code, grpc::StatusCode::CANCELLED);
+  EXPECT_EQ(e.code, absl::StatusCode::kCancelled);
   EXPECT_NE(e.message.find("cancelled by the server"), std::string::npos);
 }
 

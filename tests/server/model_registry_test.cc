@@ -45,8 +45,8 @@ TEST(ModelRegistry, AWeightsFileIsVersionOne) {
   EXPECT_NE(out.response.model().weights_sha256(), out.response.previous_model().weights_sha256());
   EXPECT_NE(r.Current().get(), m.get());
   EXPECT_EQ(r.last_reload_result(), "OK");
-  EXPECT_EQ(r.Reload(2).error.code, grpc::StatusCode::NOT_FOUND);
-  EXPECT_EQ(r.Reload(0).error.code, grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(r.Reload(2).error.code, absl::StatusCode::kNotFound);
+  EXPECT_EQ(r.Reload(0).error.code, absl::StatusCode::kInvalidArgument);
 }
 
 TEST(ModelRegistry, ARepositoryServesItsHighestVersionAndSurvivesBadOnes) {
@@ -70,14 +70,14 @@ TEST(ModelRegistry, ARepositoryServesItsHighestVersionAndSurvivesBadOnes) {
     bad << "garbage";
   }
   auto broken = r.Reload(3);
-  EXPECT_EQ(broken.error.code, grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_EQ(broken.error.code, absl::StatusCode::kFailedPrecondition);
   EXPECT_EQ(broken.error.reason, v1::ERROR_REASON_MODEL_LOAD_FAILED);
   EXPECT_EQ(broken.error.metadata.at("version"), "3");
   EXPECT_EQ(r.Current()->info.version(), 1);
   EXPECT_NE(r.last_reload_result().find("FAILED_PRECONDITION"), std::string::npos);
   fs::create_directories(dir / "4");  // Empty version directory.
-  EXPECT_EQ(r.Reload(4).error.code, grpc::StatusCode::NOT_FOUND);
-  EXPECT_EQ(r.Reload(7).error.code, grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(r.Reload(4).error.code, absl::StatusCode::kNotFound);
+  EXPECT_EQ(r.Reload(7).error.code, absl::StatusCode::kNotFound);
   EXPECT_FALSE(r.reloading());
 }
 

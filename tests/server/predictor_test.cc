@@ -115,14 +115,14 @@ TEST_F(PredictorTest, WorkPastTheDeadlineOrCancelledIsNotDone) {
   PredictContext late = Context();
   late.deadline = std::chrono::steady_clock::now() - std::chrono::milliseconds(1);
   RpcError e = Run(EastboundCar(), out, trace, late);
-  EXPECT_EQ(e.code, grpc::StatusCode::DEADLINE_EXCEEDED);
+  EXPECT_EQ(e.code, absl::StatusCode::kDeadlineExceeded);
   EXPECT_EQ(e.reason, v1::ERROR_REASON_DEADLINE);
   EXPECT_EQ(trace.stage, "queue");
   EXPECT_EQ(regions_->misses(), 0);  // Nothing was loaded.
 
   PredictContext cancelled = Context();
   cancelled.cancelled = [] { return true; };
-  EXPECT_EQ(Run(EastboundCar(), out, trace, cancelled).code, grpc::StatusCode::CANCELLED);
+  EXPECT_EQ(Run(EastboundCar(), out, trace, cancelled).code, absl::StatusCode::kCancelled);
 
   // timeout_ms counts from receipt.
   v1::PredictRequest r = EastboundCar();
@@ -136,20 +136,20 @@ TEST_F(PredictorTest, MapErrors) {
   v1::PredictResponse out;
   PredictTrace trace;
   RpcError e = Run(EastboundCar("nope"), out, trace, Context());
-  EXPECT_EQ(e.code, grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(e.code, absl::StatusCode::kNotFound);
   EXPECT_EQ(e.resource_name, "nope");
 
   v1::PredictRequest pinned = EastboundCar();
   pinned.set_map_version(version_ + 1);
   e = Run(pinned, out, trace, Context());
-  EXPECT_EQ(e.code, grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_EQ(e.code, absl::StatusCode::kFailedPrecondition);
   EXPECT_EQ(e.metadata.at("available_version"), std::to_string(version_));
   pinned.set_map_version(version_);
   EXPECT_TRUE(Run(pinned, out, trace, Context()).ok());
 
   v1::PredictRequest far = EastboundCar();
   far.mutable_actors(0)->mutable_states(0)->set_y(5000);
-  EXPECT_EQ(Run(far, out, trace, Context()).code, grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(Run(far, out, trace, Context()).code, absl::StatusCode::kInvalidArgument);
 }
 
 TEST_F(PredictorTest, AnActorAwayFromTheLanesIsSkippedOffMap) {

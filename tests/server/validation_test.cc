@@ -49,7 +49,7 @@ TEST(Validation, NonFiniteValuesNameTheFieldAndTheActor) {
   r.mutable_actors(0)->mutable_states(1)->set_heading(INFINITY);
   r.mutable_actors(0)->set_length(NAN);
   const RpcError e = ValidatePredictRequest(r, ServerLimits{}, 6);
-  EXPECT_EQ(e.code, grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(e.code, absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(e.reason, v1::ERROR_REASON_INVALID_FIELD);
   EXPECT_TRUE(HasViolation(e, "actors[1].states[2].x", "actor 'veh-2': x is NaN"));
   EXPECT_TRUE(HasViolation(e, "actors[0].states[4].y", "-inf"));
@@ -126,14 +126,14 @@ TEST(Validation, LimitsAreResourceExhaustedWithAQuotaFailure) {
   ServerLimits limits;
   limits.max_actors_per_request = 1;
   RpcError e = ValidatePredictRequest(Good(), limits, 6);
-  EXPECT_EQ(e.code, grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_EQ(e.code, absl::StatusCode::kResourceExhausted);
   EXPECT_EQ(e.reason, v1::ERROR_REASON_LIMIT_EXCEEDED);
   EXPECT_EQ(e.quota_subject, "max_actors_per_request");
   EXPECT_TRUE(HasViolation(e, "actors"));
   limits = ServerLimits{};
   limits.max_states_per_actor = 4;
   e = ValidatePredictRequest(Good(), limits, 6);
-  EXPECT_EQ(e.code, grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_EQ(e.code, absl::StatusCode::kResourceExhausted);
   EXPECT_EQ(e.quota_subject, "max_states_per_actor");
   EXPECT_TRUE(HasViolation(e, "actors[0].states", "actor 'veh-1': 5 states"));
   google::rpc::Status s = e.ToRpcStatus();
@@ -164,7 +164,7 @@ TEST(Validation, FarOffTheMapIsInvalidNearItIsNot) {
   EXPECT_TRUE(CheckMapDistance(r, bounds, 1000).ok());
   r.mutable_actors(1)->mutable_states(0)->set_x(1500);
   const RpcError e = CheckMapDistance(r, bounds, 1000);
-  EXPECT_EQ(e.code, grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(e.code, absl::StatusCode::kInvalidArgument);
   EXPECT_TRUE(HasViolation(e, "actors[1].states[0].x", "actor 'veh-2'"));
   r.mutable_actors(1)->mutable_states(0)->set_x(900);
   EXPECT_TRUE(CheckMapDistance(r, bounds, 1000).ok());
@@ -177,7 +177,7 @@ TEST(Validation, SpeedsNoRoadUserReachesNameTheField) {
   r.mutable_actors(1)->mutable_states(4)->set_vx(99.0);
   r.mutable_actors(1)->mutable_states(4)->set_vy(0.0);
   const RpcError e = ValidatePredictRequest(r, ServerLimits{}, 6);
-  EXPECT_EQ(e.code, grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(e.code, absl::StatusCode::kInvalidArgument);
   // %g, not %f: a 309-digit number is no message.
   EXPECT_TRUE(HasViolation(e, "actors[0].states[4].vx", "speed 1.41421e+308 m/s (vx 1e+308, vy 1e+308)"))
       << e.message;

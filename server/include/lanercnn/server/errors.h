@@ -5,9 +5,10 @@
 // ResourceInfo or a RetryInfo where the code calls for them.
 //
 // Inside the server every failure is an RpcError (or an absl::Status turned
-// into one by FromAbsl); only the RPC edge turns it into a grpc::Status (unary
-// calls, trailer `grpc-status-details-bin`) or a google.rpc.Status
-// (PredictStream ticks, inline).
+// into one by FromAbsl), with absl's canonical codes and no gRPC types; only
+// the RPC edge turns it into a grpc::Status (grpc_status.h: unary calls,
+// trailer `grpc-status-details-bin`) or a google.rpc.Status (PredictStream
+// ticks, inline).
 #ifndef LANERCNN_SERVER_ERRORS_H_
 #define LANERCNN_SERVER_ERRORS_H_
 
@@ -18,7 +19,6 @@
 
 #include "absl/status/status.h"
 #include "google/rpc/status.pb.h"
-#include "grpcpp/support/status.h"
 #include "lanercnn/v1/errors.pb.h"
 
 namespace lanercnn::server {
@@ -48,7 +48,7 @@ struct FieldViolation {
 };
 
 struct RpcError {
-  grpc::StatusCode code = grpc::StatusCode::OK;
+  absl::StatusCode code = absl::StatusCode::kOk;  // The canonical code (gRPC's numbering).
   std::string message;
   v1::ErrorReason reason = v1::ERROR_REASON_UNSPECIFIED;
   std::map<std::string, std::string> metadata;  // ErrorInfo.metadata.
@@ -60,13 +60,14 @@ struct RpcError {
   std::string resource_name;
   double retry_delay_seconds = -1;  // RetryInfo when >= 0.
 
-  bool ok() const { return code == grpc::StatusCode::OK; }
+  bool ok() const { return code == absl::StatusCode::kOk; }
 
   // Adds a violation, counting (not listing) those beyond kMaxFieldViolations.
   void AddViolation(std::string field, std::string description);
 
+  // The error as google.rpc.Status with its details (bounded as above); the
+  // RPC edge sends it as a grpc::Status (grpc_status.h) or inline.
   google::rpc::Status ToRpcStatus() const;
-  grpc::Status ToGrpcStatus() const;
 };
 
 // Constructors for the common cases.
@@ -96,8 +97,11 @@ RpcError FromAbsl(const absl::Status& status,
 // The `ErrorReason` value's full name ("ERROR_REASON_MAP_NOT_FOUND").
 std::string ReasonName(v1::ErrorReason reason);
 
-// Name of a grpc::StatusCode as in the canonical list ("INVALID_ARGUMENT").
-const char* StatusCodeName(int code);
+// Name of a canonical code ("INVALID_ARGUMENT"), "UNKNOWN" outside 0..16.
+std::string StatusCodeName(int code);
+inline std::string StatusCodeName(absl::StatusCode code) {
+  return StatusCodeName(static_cast<int>(code));
+}
 
 }  // namespace lanercnn::server
 
