@@ -14,7 +14,7 @@ function(lanercnn_add_fuzzer name source)
   target_link_options(${name} PRIVATE -fsanitize=fuzzer)
 endfunction()
 
-foreach(_format lanelet2_osm:1 commonroad_xml:2 argoverse2_json:3 argoverse1_csv:4)
+foreach(_format lanelet2_osm:1 commonroad_xml:2 argoverse2_json:3 argoverse1_csv:4 opendrive:5)
   string(REPLACE ":" ";" _pair ${_format})
   list(GET _pair 0 _name)
   list(GET _pair 1 _value)

@@ -30,7 +30,7 @@ data="${LANERCNN_DATA:-../shared/data}"
 # Runs per target in --ci mode (~10 s each on the 2-core development VM).
 declare -A ci_runs=(
   [fuzz_map_argoverse1_csv]=100000 [fuzz_map_argoverse2_json]=3000
-  [fuzz_map_commonroad_xml]=50000 [fuzz_map_lanelet2_osm]=5000
+  [fuzz_map_commonroad_xml]=50000 [fuzz_map_lanelet2_osm]=5000 [fuzz_map_opendrive]=20000
   [fuzz_predict_request]=100 [fuzz_safetensors]=20000
   [fuzz_scenes_argoverse1]=5000 [fuzz_scenes_argoverse2]=30000
   [fuzz_scenes_argoverse2_sensor]=20000 [fuzz_scenes_commonroad]=50000
@@ -68,6 +68,7 @@ seed fuzz_map_lanelet2_osm tests/fixtures/lanelet2/*.osm data/demo_intersection.
 seed fuzz_map_commonroad_xml tests/fixtures/commonroad/*.xml $(first "$data"/commonroad_ngsim/*.xml*)
 seed fuzz_map_argoverse2_json tests/fixtures/argoverse/*.json $(first "$data"/argoverse2/forecasting/*/log_map_archive_*.json)
 seed fuzz_map_argoverse1_csv tests/fixtures/argoverse/*.csv $(first "$data"/argoverse1/map_centerlines/*.csv)
+seed fuzz_map_opendrive tests/fixtures/opendrive/*.xodr "$data"/opendrive/*.xodr
 seed fuzz_scenes_interaction tests/fixtures/scenes/interaction/*/*.csv $(first "$data"/interaction/recorded_trackfiles/*/vehicle_tracks_*.csv*)
 seed fuzz_scenes_commonroad tests/fixtures/scenes/commonroad/*.xml $(first "$data"/commonroad_ngsim/*.xml*)
 seed fuzz_scenes_argoverse1 tests/fixtures/scenes/argoverse1/*.csv $(first "$data"/argoverse1/forecasting/*.csv)

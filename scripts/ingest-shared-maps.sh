@@ -19,6 +19,7 @@ files=(
   "$data"/argoverse2/forecasting/*/log_map_archive_*.json
   "$data"/argoverse2/sensor_logs/*/map/log_map_archive_*.json
   "$data"/argoverse1/map_centerlines/*_lane_centerlines.csv
+  "$data"/opendrive/*.xodr
 )
 if [[ ${#files[@]} -eq 0 ]]; then
   echo "no map files under $data (set LANERCNN_DATA)" >&2

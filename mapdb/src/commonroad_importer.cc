@@ -27,6 +27,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/str_format.h"
+#include "lanercnn/base/numbers.h"
 #include "lanercnn/mapdb/file_io.h"
 #include "lanercnn/mapdb/importer.h"
 #include "lanercnn/mapdb/lane_graph.h"
@@ -36,25 +37,7 @@ namespace {
 
 bool Is(const pugi::xml_node& n, const char* name) { return std::strcmp(n.name(), name) == 0; }
 
-std::string_view Trim(std::string_view s) {
-  constexpr std::string_view kSpace = " \t\r\n";
-  const size_t b = s.find_first_not_of(kSpace);
-  if (b == std::string_view::npos) return {};
-  const size_t e = s.find_last_not_of(kSpace);
-  return s.substr(b, e - b + 1);
-}
 
-// Finite doubles only: NaN, inf and out-of-range values are rejected because
-// a single one would poison every downstream geometric computation.
-std::optional<double> ParseFinite(std::string_view s) {
-  s = Trim(s);
-  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
-  if (s.empty()) return std::nullopt;
-  double v = 0.0;
-  const auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
-  if (ec != std::errc() || ptr != s.data() + s.size() || !std::isfinite(v)) return std::nullopt;
-  return v;
-}
 
 // Sign IDs as CommonRoad writes them per country (German StVO numbers, US
 // MUTCD codes, Spanish R-codes) plus the enum names some converters emit.
@@ -206,8 +189,8 @@ absl::Status CommonRoadReader::ReadLocation(const pugi::xml_node& location) {
   const pugi::xml_node lat_node = location.child("gpsLatitude");
   const pugi::xml_node lon_node = location.child("gpsLongitude");
   if (!lat_node || !lon_node) return absl::OkStatus();
-  const auto lat = ParseFinite(lat_node.child_value());
-  const auto lon = ParseFinite(lon_node.child_value());
+  const auto lat = base::ParseFiniteDouble(lat_node.child_value());
+  const auto lon = base::ParseFiniteDouble(lon_node.child_value());
   if (!lat || !lon) {
     Warn("location: gpsLatitude/gpsLongitude are not numbers; ignored");
     return absl::OkStatus();
@@ -228,10 +211,10 @@ void CommonRoadReader::ReadTrafficSign(const pugi::xml_node& sign) {
   SignInfo info;
   for (pugi::xml_node el = sign.child("trafficSignElement"); el;
        el = el.next_sibling("trafficSignElement")) {
-    const std::string_view sign_id = Trim(el.child_value("trafficSignID"));
+    const std::string_view sign_id = base::TrimWhitespace(el.child_value("trafficSignID"));
     if (IsMaxSpeedSign(sign_id)) {
       const pugi::xml_node value = el.child("additionalValue");
-      const auto speed = ParseFinite(value.child_value());
+      const auto speed = base::ParseFiniteDouble(value.child_value());
       if (!speed || *speed <= 0.0) {
         Warn(absl::StrFormat("trafficSign %s: max-speed sign %s has no usable additionalValue",
                              id, sign_id));
@@ -274,10 +257,10 @@ absl::StatusOr<Polyline> CommonRoadReader::ReadBound(const RawLanelet& raw, cons
         return Error(p, absl::StrFormat("lanelet %s: %s point %d: missing <%s>", raw.id, which,
                                         index, axis));
       }
-      const auto v = ParseFinite(c.child_value());
+      const auto v = base::ParseFiniteDouble(c.child_value());
       if (!v) {
         return Error(p, absl::StrFormat("lanelet %s: %s point %d: %s '%s' is not a finite number",
-                                        raw.id, which, index, axis, Trim(c.child_value())));
+                                        raw.id, which, index, axis, base::TrimWhitespace(c.child_value())));
       }
       *target = *v;
     }
@@ -322,17 +305,17 @@ absl::Status CommonRoadReader::ReadLanelet(RawLanelet& raw) {
 
   for (pugi::xml_node e = raw.node.first_child(); e; e = e.next_sibling()) {
     if (Is(e, "laneletType")) {
-      const std::string_view t = Trim(e.child_value());
+      const std::string_view t = base::TrimWhitespace(e.child_value());
       if (t == "crosswalk" || t == "sidewalk" || t == "walkway") pedestrian_type = t;
       else if (t == "bicycleLane") bike = true;
       else if (t == "busLane") bus = true;
       else if (t == "highway" || t == "interstate") highway = true;
       else if (t == "intersection") intersection_type = true;
     } else if (Is(e, "speedLimit")) {  // 2018b, m/s.
-      const auto v = ParseFinite(e.child_value());
+      const auto v = base::ParseFiniteDouble(e.child_value());
       if (!v || *v <= 0.0) {
         Warn(absl::StrFormat("lanelet %s: speedLimit '%s' is not a positive number; ignored",
-                             raw.id, Trim(e.child_value())));
+                             raw.id, base::TrimWhitespace(e.child_value())));
       } else {
         speed = speed ? std::min(*speed, *v) : *v;
       }
@@ -450,7 +433,7 @@ absl::Status CommonRoadReader::ReadRelations(const RawLanelet& raw) {
 }
 
 absl::StatusOr<LaneGraph> CommonRoadReader::Run() {
-  if (Trim(bytes_).empty()) {
+  if (base::TrimWhitespace(bytes_).empty()) {
     return absl::InvalidArgumentError(absl::StrFormat("%s: the file is empty", file_));
   }
   pugi::xml_document doc;

@@ -13,6 +13,7 @@ std::string_view MapFormatName(MapFormat f) {
     case MapFormat::kCommonRoadXml: return "commonroad_xml";
     case MapFormat::kArgoverse2Json: return "argoverse2_json";
     case MapFormat::kArgoverse1Csv: return "argoverse1_csv";
+    case MapFormat::kOpenDrive: return "opendrive";
     case MapFormat::kUnspecified: break;
   }
   return "unspecified";
@@ -20,13 +21,14 @@ std::string_view MapFormatName(MapFormat f) {
 
 absl::StatusOr<MapFormat> ParseMapFormat(std::string_view name) {
   for (MapFormat f : {MapFormat::kLanelet2Osm, MapFormat::kCommonRoadXml,
-                      MapFormat::kArgoverse2Json, MapFormat::kArgoverse1Csv}) {
+                      MapFormat::kArgoverse2Json, MapFormat::kArgoverse1Csv,
+                      MapFormat::kOpenDrive}) {
     if (name == MapFormatName(f)) return f;
   }
   if (name == "auto" || name.empty()) return MapFormat::kUnspecified;
   return absl::InvalidArgumentError(absl::StrFormat(
-      "unknown map format '%s' (expected auto, lanelet2_osm, commonroad_xml, argoverse2_json "
-      "or argoverse1_csv)",
+      "unknown map format '%s' (expected auto, lanelet2_osm, commonroad_xml, argoverse2_json, "
+      "argoverse1_csv or opendrive)",
       name));
 }
 
@@ -45,11 +47,15 @@ absl::StatusOr<MapFormat> DetectMapFormat(std::string_view file_name, std::strin
   if (head.empty()) {
     return absl::InvalidArgumentError(absl::StrFormat("%s: the file is empty", file_name));
   }
+  if (file_name.ends_with(".xodr") || file_name.ends_with(".xodr.gz")) return MapFormat::kOpenDrive;
   if (head.front() == '<') {
     if ((head.find("<osm") != std::string_view::npos)) return MapFormat::kLanelet2Osm;
     if ((head.find("<commonRoad") != std::string_view::npos)) return MapFormat::kCommonRoadXml;
+    if ((head.find("<OpenDRIVE") != std::string_view::npos)) return MapFormat::kOpenDrive;
     return absl::InvalidArgumentError(absl::StrFormat(
-        "%s: XML file is neither Lanelet2 OSM (<osm>) nor CommonRoad (<commonRoad>)", file_name));
+        "%s: XML file is neither Lanelet2 OSM (<osm>), CommonRoad (<commonRoad>) nor OpenDRIVE "
+        "(<OpenDRIVE>)",
+        file_name));
   }
   if (head.front() == '{') {
     if (bytes.substr(0, 1 << 20).find("\"lane_segments\"") != std::string_view::npos) {
@@ -60,8 +66,8 @@ absl::StatusOr<MapFormat> DetectMapFormat(std::string_view file_name, std::strin
   }
   if (head.starts_with("lane_id,point_idx,x,y")) return MapFormat::kArgoverse1Csv;
   return absl::InvalidArgumentError(absl::StrFormat(
-      "%s: unrecognised map format (expected Lanelet2 OSM, CommonRoad XML, Argoverse 2 JSON or "
-      "Argoverse 1 centerline CSV)",
+      "%s: unrecognised map format (expected Lanelet2 OSM, CommonRoad XML, Argoverse 2 JSON, "
+      "Argoverse 1 centerline CSV or OpenDRIVE)",
       file_name));
 }
 
@@ -78,6 +84,7 @@ absl::StatusOr<LaneGraph> ImportMap(std::string_view bytes, std::string_view fil
     case MapFormat::kCommonRoadXml: graph = ImportCommonRoad(bytes, file_name, options); break;
     case MapFormat::kArgoverse2Json: graph = ImportArgoverse2Json(bytes, file_name, options); break;
     case MapFormat::kArgoverse1Csv: graph = ImportArgoverse1Csv(bytes, file_name, options); break;
+    case MapFormat::kOpenDrive: graph = ImportOpenDrive(bytes, file_name, options); break;
     case MapFormat::kUnspecified: return absl::InternalError("unreachable");
   }
   if (!graph.ok()) return graph.status();

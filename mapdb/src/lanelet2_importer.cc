@@ -33,6 +33,7 @@
 
 #include "absl/strings/str_format.h"
 #include "lanelet2_utm.h"
+#include "lanercnn/base/numbers.h"
 #include "lanercnn/mapdb/file_io.h"
 #include "lanercnn/mapdb/importer.h"
 
@@ -47,11 +48,6 @@ constexpr double kTurnThresholdDeg = 30.0;
 
 // ---- Small parsing helpers (no exceptions, no locale) ------------------------
 
-std::string_view Trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
-  return s;
-}
 
 std::string Lower(std::string_view s) {
   std::string out(s);
@@ -62,7 +58,7 @@ std::string Lower(std::string_view s) {
 }
 
 std::optional<int64_t> ParseInt64(std::string_view s) {
-  s = Trim(s);
+  s = base::TrimWhitespace(s);
   int64_t value = 0;
   const char* end = s.data() + s.size();
   auto [ptr, ec] = std::from_chars(s.data(), end, value);
@@ -70,24 +66,14 @@ std::optional<int64_t> ParseInt64(std::string_view s) {
   return value;
 }
 
-// Only finite numbers; from_chars would otherwise accept "nan" and "inf".
-std::optional<double> ParseFiniteDouble(std::string_view s) {
-  s = Trim(s);
-  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
-  double value = 0.0;
-  const char* end = s.data() + s.size();
-  auto [ptr, ec] = std::from_chars(s.data(), end, value);
-  if (s.empty() || ec != std::errc() || ptr != end || !std::isfinite(value)) return std::nullopt;
-  return value;
-}
 
 // "25mph", "30kmh", "50 km/h", "13.9 m/s", "50" (Lanelet2's default unit is
 // km/h) -> metres per second.
 std::optional<double> ParseSpeedMps(std::string_view text) {
-  text = Trim(text);
+  text = base::TrimWhitespace(text);
   size_t n = 0;
   while (n < text.size() && ((text[n] >= '0' && text[n] <= '9') || text[n] == '.')) ++n;
-  const std::optional<double> number = ParseFiniteDouble(text.substr(0, n));
+  const std::optional<double> number = base::ParseFiniteDouble(text.substr(0, n));
   if (!number || *number <= 0.0) return std::nullopt;
   std::string unit;
   for (char c : Lower(text.substr(n))) {
@@ -100,7 +86,7 @@ std::optional<double> ParseSpeedMps(std::string_view text) {
 }
 
 std::optional<bool> ParseBool(std::string_view s) {
-  const std::string v = Lower(Trim(s));
+  const std::string v = Lower(base::TrimWhitespace(s));
   if (v == "yes" || v == "true" || v == "1") return true;
   if (v == "no" || v == "false" || v == "0") return false;
   return std::nullopt;
@@ -209,13 +195,13 @@ absl::Status Importer::ParseNodes(pugi::xml_node root) {
       return absl::InvalidArgumentError(
           absl::StrFormat("%s: node has an invalid id '%s'", Where(el), Attr(el, "id")));
     }
-    const std::optional<double> lat = ParseFiniteDouble(Attr(el, "lat"));
+    const std::optional<double> lat = base::ParseFiniteDouble(Attr(el, "lat"));
     if (!lat || *lat < -90.0 || *lat > 90.0) {
       return absl::InvalidArgumentError(
           absl::StrFormat("%s: node %d: invalid lat '%s' (expected a number in [-90, 90])",
                           Where(el), *id, Attr(el, "lat")));
     }
-    const std::optional<double> lon = ParseFiniteDouble(Attr(el, "lon"));
+    const std::optional<double> lon = base::ParseFiniteDouble(Attr(el, "lon"));
     if (!lon || *lon < -180.0 || *lon > 180.0) {
       return absl::InvalidArgumentError(
           absl::StrFormat("%s: node %d: invalid lon '%s' (expected a number in [-180, 180])",
@@ -505,7 +491,7 @@ absl::Status Importer::CollectLanelets(pugi::xml_node root) {
 
     std::optional<TurnDirection> tagged_turn;
     if (const auto turn = Tag(el, "turn_direction")) {
-      const std::string v = Lower(Trim(*turn));
+      const std::string v = Lower(base::TrimWhitespace(*turn));
       if (v == "left") {
         tagged_turn = TurnDirection::kLeft;
       } else if (v == "right") {
@@ -595,11 +581,11 @@ int ControlRank(TrafficControl c) {
 
 // US MUTCD and German StVO sign codes as Lanelet2 writes them.
 bool IsStopSignCode(std::string_view code) {
-  const std::string c = Lower(Trim(code));
+  const std::string c = Lower(base::TrimWhitespace(code));
   return c == "usr1-1" || c == "de206";
 }
 bool IsYieldSignCode(std::string_view code) {
-  const std::string c = Lower(Trim(code));
+  const std::string c = Lower(base::TrimWhitespace(code));
   return c == "usr1-2" || c == "de205";
 }
 

@@ -441,11 +441,13 @@ int main(int argc, char** argv) {
   ingest_cmd->add_option("--db", db, "Map store file (created if missing)")->required();
   ingest_cmd->add_option("--map-id", ingest.map_id, "Map id (default: the file name without extensions)");
   ingest_cmd->add_option("--format", ingest.format,
-                         "auto, lanelet2_osm, commonroad_xml, argoverse2_json or argoverse1_csv")
+                         "auto, lanelet2_osm, commonroad_xml, argoverse2_json, argoverse1_csv or "
+                         "opendrive")
       ->default_val("auto");
   ingest_cmd->add_option("--origin", ingest.origin, "Lanelet2: geodetic origin LAT,LON of the local frame");
   ingest_cmd->add_flag("-v,--verbose", ingest.verbose, "Print every warning");
-  ingest_cmd->add_option("files", ingest.files, "Map files (.osm, .xml, .json, .csv; .gz accepted)")
+  ingest_cmd->add_option("files", ingest.files,
+                         "Map files (.osm, .xml, .json, .csv, .xodr; .gz accepted)")
       ->required();
 
   IngestArgs publish;
@@ -456,13 +458,15 @@ int main(int argc, char** argv) {
   publish_cmd->add_option("--root", root, "Folder holding current (a link) and releases/")
       ->required();
   publish_cmd->add_option("--format", publish.format,
-                          "auto, lanelet2_osm, commonroad_xml, argoverse2_json or argoverse1_csv")
+                          "auto, lanelet2_osm, commonroad_xml, argoverse2_json, argoverse1_csv or "
+                          "opendrive")
       ->default_val("auto");
   publish_cmd->add_option("--map-id", publish.map_id, "Map id (default: the file name without extensions)");
   publish_cmd->add_option("--origin", publish.origin, "Lanelet2: geodetic origin LAT,LON of the local frame");
   publish_cmd->add_option("--keep", keep, "Older releases to keep for servers still reading them")
       ->default_val(3);
-  publish_cmd->add_option("files", publish.files, "Map files (.osm, .xml, .json, .csv; .gz accepted)")
+  publish_cmd->add_option("files", publish.files,
+                          "Map files (.osm, .xml, .json, .csv, .xodr; .gz accepted)")
       ->required();
 
   auto* list_cmd = app.add_subcommand("list", "List the maps in the store");

@@ -21,6 +21,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/str_format.h"
+#include "lanercnn/base/numbers.h"
 #include "lanercnn/mapdb/file_io.h"
 #include "lanercnn/scenes/readers.h"
 #include "lanercnn/scenes/scene.h"
@@ -37,19 +38,12 @@ constexpr double kTimeTolerance = 1e-3;
 
 bool Is(const pugi::xml_node& n, const char* name) { return std::strcmp(n.name(), name) == 0; }
 
-std::string_view Trim(std::string_view s) {
-  constexpr std::string_view kSpace = " \t\r\n";
-  const size_t b = s.find_first_not_of(kSpace);
-  if (b == std::string_view::npos) return {};
-  const size_t e = s.find_last_not_of(kSpace);
-  return s.substr(b, e - b + 1);
-}
 
 // NaN and inf parse (from_chars accepts them) so that NormaliseScene, not
 // the parser, counts them as non-finite; only text that is not a number at
 // all fails here.
 bool ParseNumber(std::string_view s, double& out) {
-  s = Trim(s);
+  s = base::TrimWhitespace(s);
   if (!s.empty() && s.front() == '+') s.remove_prefix(1);
   if (s.empty()) return false;
   const auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), out);
@@ -94,7 +88,7 @@ TypeInfo CommonRoadType(std::string_view s) {
 const char* ReadValue(const pugi::xml_node& el, double& out, std::string_view& bad_text) {
   if (const pugi::xml_node exact = el.child("exact")) {
     if (ParseNumber(exact.child_value(), out)) return nullptr;
-    bad_text = Trim(exact.child_value());
+    bad_text = base::TrimWhitespace(exact.child_value());
     return "is not a number";
   }
   const pugi::xml_node lo = el.child("intervalStart");
@@ -102,11 +96,11 @@ const char* ReadValue(const pugi::xml_node& el, double& out, std::string_view& b
   if (!lo || !hi) return "has neither <exact> nor <intervalStart>/<intervalEnd>";
   double a = 0, b = 0;
   if (!ParseNumber(lo.child_value(), a)) {
-    bad_text = Trim(lo.child_value());
+    bad_text = base::TrimWhitespace(lo.child_value());
     return "intervalStart is not a number";
   }
   if (!ParseNumber(hi.child_value(), b)) {
-    bad_text = Trim(hi.child_value());
+    bad_text = base::TrimWhitespace(hi.child_value());
     return "intervalEnd is not a number";
   }
   out = 0.5 * (a + b);
@@ -199,9 +193,9 @@ void ScenarioReader::ReadState(const pugi::xml_node& state, std::string_view id,
   } else if (!xn || !yn) {
     fail("position", "lacks <x> or <y>", point, {});
   } else if (!ParseNumber(xn.child_value(), x)) {
-    fail("x", "is not a number", xn, Trim(xn.child_value()));
+    fail("x", "is not a number", xn, base::TrimWhitespace(xn.child_value()));
   } else if (!ParseNumber(yn.child_value(), y)) {
-    fail("y", "is not a number", yn, Trim(yn.child_value()));
+    fail("y", "is not a number", yn, base::TrimWhitespace(yn.child_value()));
   }
   std::optional<double> heading, speed, vy_global;
   for (auto [name, out] : {std::pair{"orientation", &heading}, std::pair{"velocity", &speed},
@@ -245,8 +239,8 @@ void ScenarioReader::ReadState(const pugi::xml_node& state, std::string_view id,
 }
 
 void ScenarioReader::ReadObstacle(const pugi::xml_node& obstacle) {
-  const std::string_view type_text = Trim(obstacle.child_value("type"));
-  const std::string_view id = Trim(obstacle.attribute("id").value());
+  const std::string_view type_text = base::TrimWhitespace(obstacle.child_value("type"));
+  const std::string_view id = base::TrimWhitespace(obstacle.attribute("id").value());
   const TypeInfo type = CommonRoadType(type_text);
   if (type.is_static) {
     ++static_obstacles_;
@@ -299,7 +293,7 @@ void ScenarioReader::ReadObstacle(const pugi::xml_node& obstacle) {
       if (!n) continue;
       if (!ParseNumber(n.child_value(), v)) {
         Remark(absl::StrFormat("%s: obstacle %s: shape %s '%s' is not a number (size unset)",
-                               At(n), id, name, Trim(n.child_value())));
+                               At(n), id, name, base::TrimWhitespace(n.child_value())));
       } else if (!std::isfinite(v)) {
         Count(report().non_finite, [&] {
           return absl::StrFormat("%s: obstacle %s: non-finite shape %s ignored", At(n), id, name);
@@ -417,7 +411,7 @@ void ScenarioReader::ResampleTo10Hz() {
 }
 
 absl::StatusOr<ReadResult> ScenarioReader::Run() {
-  if (Trim(bytes_).empty()) {
+  if (base::TrimWhitespace(bytes_).empty()) {
     return absl::InvalidArgumentError(absl::StrFormat("%s: the file is empty", file_));
   }
   pugi::xml_document doc;
@@ -438,7 +432,7 @@ absl::StatusOr<ReadResult> ScenarioReader::Run() {
         "%s: root element is <%s>, expected <commonRoad> (not a CommonRoad scenario)",
         root ? At(root) : std::string(file_), root.name()));
   }
-  const std::string_view dt_text = Trim(root.attribute("timeStepSize").value());
+  const std::string_view dt_text = base::TrimWhitespace(root.attribute("timeStepSize").value());
   if (dt_text.empty()) {
     return absl::InvalidArgumentError(
         absl::StrFormat("%s: <commonRoad> has no timeStepSize attribute", At(root)));
@@ -468,7 +462,7 @@ absl::StatusOr<ReadResult> ScenarioReader::Run() {
     if (Is(n, "dynamicObstacle")) {
       ReadObstacle(n);
     } else if (Is(n, "obstacle")) {  // 2018b: the role says what it is.
-      const std::string_view role = Trim(n.child_value("role"));
+      const std::string_view role = base::TrimWhitespace(n.child_value("role"));
       const bool dynamic = role == "dynamic" || (role != "static" && n.child("trajectory"));
       if (dynamic) {
         ReadObstacle(n);
@@ -476,17 +470,17 @@ absl::StatusOr<ReadResult> ScenarioReader::Run() {
         ++static_obstacles_;
         if (static_example_.empty()) {
           static_example_ = absl::StrFormat("obstacle %s (role %s, %s)",
-                                            Trim(n.attribute("id").value()),
+                                            base::TrimWhitespace(n.attribute("id").value()),
                                             role.empty() ? "none" : role,
-                                            Trim(n.child_value("type")));
+                                            base::TrimWhitespace(n.child_value("type")));
         }
       }
     } else if (Is(n, "staticObstacle") || Is(n, "environmentObstacle") ||
                Is(n, "phantomObstacle")) {
       ++static_obstacles_;
       if (static_example_.empty()) {
-        static_example_ = absl::StrFormat("%s %s (%s)", n.name(), Trim(n.attribute("id").value()),
-                                          Trim(n.child_value("type")));
+        static_example_ = absl::StrFormat("%s %s (%s)", n.name(), base::TrimWhitespace(n.attribute("id").value()),
+                                          base::TrimWhitespace(n.child_value("type")));
       }
     }
   }

@@ -19,10 +19,11 @@ v1::MapFrame ToProto(const mapdb::MapFrame& f) {
   if (utm) {
     out.set_utm_zone(f.utm_zone);
     out.set_utm_north(f.utm_north);
-    out.set_origin_x(f.origin_x);
-    out.set_origin_y(f.origin_y);
-    out.set_proj_definition(f.proj_definition);
   }
+  // A local frame may carry its source's geo-reference too (OpenDRIVE).
+  out.set_origin_x(f.origin_x);
+  out.set_origin_y(f.origin_y);
+  out.set_proj_definition(f.proj_definition);
   if (f.origin_lat) out.set_origin_lat(*f.origin_lat);
   if (f.origin_lon) out.set_origin_lon(*f.origin_lon);
   out.set_description(f.description);

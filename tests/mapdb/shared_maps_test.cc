@@ -29,6 +29,7 @@ const RealMap kMaps[] = {
      "log_map_archive_0a1e6f0a-1817-4a98-b02e-db8c9327d151.json",
      MapFormat::kArgoverse2Json},
     {"argoverse1/map_centerlines/PIT_lane_centerlines.csv", MapFormat::kArgoverse1Csv},
+    {"opendrive/fabriksgatan.xodr", MapFormat::kOpenDrive},
 };
 
 TEST(SharedMapsTest, EveryFormatIngestsIntoOneStoreAndLoadsRegions) {

@@ -35,7 +35,7 @@ TEST(MapConvert, MapInfo) {
   m.frame.kind = "local";
   EXPECT_EQ(ToProto(m).frame().kind(), v1::MAP_FRAME_KIND_LOCAL);
   EXPECT_EQ(ToProto(m).frame().utm_zone(), 0);
-  for (int f = 0; f <= 4; ++f) {
+  for (int f = 0; f <= 5; ++f) {  // Up to OpenDRIVE.
     EXPECT_EQ(static_cast<int>(FromProto(ToProto(static_cast<mapdb::MapFormat>(f)))), f);
   }
 }

@@ -23,8 +23,9 @@ enum class MapFormat : int {
   kCommonRoadXml = 2,
   kArgoverse2Json = 3,
   kArgoverse1Csv = 4,
+  kOpenDrive = 5,
 };
-std::string_view MapFormatName(MapFormat f);  // "lanelet2_osm", "commonroad_xml", ...
+std::string_view MapFormatName(MapFormat f);  // "lanelet2_osm", "commonroad_xml", ..., "opendrive"
 absl::StatusOr<MapFormat> ParseMapFormat(std::string_view name);
 
 struct ImportOptions {
@@ -42,7 +43,8 @@ struct ImportOptions {
   double av1_neighbor_max_angle_deg = 30.0;
 };
 
-// Detects the format from the file name and the first bytes.
+// Detects the format from the file name and the first bytes (a name ending in
+// .xodr or .xodr.gz is OpenDRIVE whatever it holds).
 absl::StatusOr<MapFormat> DetectMapFormat(std::string_view file_name, std::string_view bytes);
 
 absl::StatusOr<LaneGraph> ImportLanelet2Osm(std::string_view bytes, std::string_view file_name,
@@ -53,6 +55,9 @@ absl::StatusOr<LaneGraph> ImportArgoverse2Json(std::string_view bytes, std::stri
                                                const ImportOptions& options);
 absl::StatusOr<LaneGraph> ImportArgoverse1Csv(std::string_view bytes, std::string_view file_name,
                                               const ImportOptions& options);
+// ASAM OpenDRIVE 1.4-1.7 (.xodr); docs/importers.md, "OpenDRIVE".
+absl::StatusOr<LaneGraph> ImportOpenDrive(std::string_view bytes, std::string_view file_name,
+                                          const ImportOptions& options);
 
 // Dispatches on `format` (kUnspecified: detect), then validates the result.
 absl::StatusOr<LaneGraph> ImportMap(std::string_view bytes, std::string_view file_name,

@@ -72,7 +72,9 @@ struct LaneRelation {
 // How the map's local metric frame relates to the world.
 struct MapFrame {
   // "utm": x, y = UTM(lat, lon) in `utm_zone` minus (origin_x, origin_y).
-  // "local": the source was already metric; no geodetic reference is known.
+  // "local": the source was already metric. Its geo-reference, when it has
+  // one (OpenDRIVE's <geoReference>), is proj_definition, and x, y plus
+  // (origin_x, origin_y) are coordinates in that projection.
   std::string kind = "local";
   int utm_zone = 0;
   bool utm_north = true;
@@ -80,7 +82,7 @@ struct MapFrame {
   double origin_y = 0.0;
   std::optional<double> origin_lat;  // The geodetic point whose projection is the origin.
   std::optional<double> origin_lon;
-  std::string proj_definition;  // PROJ string of the projection, when kind == "utm".
+  std::string proj_definition;  // PROJ string of the projection ("utm"; "local" when known).
   std::string description;      // Human-readable, e.g. "INTERACTION LL2XYProjector(0,0)".
 };
 
