@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The test command: installs dependencies, builds, and runs every GoogleTest
-# suite through ctest. Real-data tests read $LANERCNN_DATA (default
-# ../shared/data) and skip with a message when it is absent.
+# suite through ctest, then the Python client's pytest suite. Real-data tests
+# read $LANERCNN_DATA (default ../shared/data) and skip with a message when it
+# is absent.
 #
 # Usage: scripts/test.sh [--sanitize] [--tsan] [--no-install]
 #   --sanitize  also build build-asan/ (clang, ASan+UBSan, scripts/build-sanitized.sh)
@@ -29,6 +30,13 @@ jobs="$(nproc)"
 
 scripts/build.sh build
 ctest --test-dir build --output-on-failure -j "$jobs" --timeout 600
+
+# The Python client (client/python, docs/python.md): installed into a venv that sees Debian's
+# python3-* packages, then its pytest suite against build/'s lanercnn-server.
+py_venv="${LANERCNN_PY_VENV:-build/python-venv}"
+"${LANERCNN_PYTHON:-/usr/bin/python3}" -m venv --system-site-packages --clear "$py_venv"
+"$py_venv/bin/pip" install --quiet --no-build-isolation --no-deps ./client/python
+LANERCNN_BUILD_DIR="$PWD/build" "$py_venv/bin/python" -m pytest -q client/python/tests
 
 if [[ $sanitize == 1 ]]; then
   scripts/build-sanitized.sh
