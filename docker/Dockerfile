@@ -18,7 +18,7 @@ RUN apt-get update \
       libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler \
       libsqlite3-dev libeigen3-dev libboost-dev \
       nlohmann-json3-dev libpugixml-dev libcli11-dev libspdlog-dev libfmt-dev \
-      libproj-dev zlib1g-dev libssl-dev \
+      libproj-dev zlib1g-dev libssl-dev libgeographiclib-dev libyaml-cpp-dev \
  && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY . .
@@ -39,6 +39,7 @@ RUN apt-get update \
  && apt-get install -y --no-install-recommends \
       libgrpc++1.51 libgrpc29 libprotobuf32 libabsl20220623 libsqlite3-0 libgomp1 \
       libproj25 proj-data libpugixml1v5 libspdlog1.10 libfmt9 zlib1g libssl3 \
+      libgeographiclib23 libyaml-cpp0.7 \
       ca-certificates \
  && rm -rf /var/lib/apt/lists/* \
  && groupadd --system --gid 10001 lanercnn \

@@ -15,7 +15,7 @@ PACKAGES=(
   libeigen3-dev libboost-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libpugixml-dev libcli11-dev libspdlog-dev libfmt-dev
-  libproj-dev proj-data zlib1g-dev libssl-dev
+  libproj-dev proj-data zlib1g-dev libssl-dev libgeographiclib-dev libyaml-cpp-dev
   python3 python3-venv python3-pip python3-setuptools python3-wheel
   python3-grpcio python3-protobuf python3-numpy python3-matplotlib python3-pytest
 )

@@ -40,6 +40,8 @@ lanercnn_add_tests(base DEPS lanercnn_base)
 lanercnn_add_tests(mapdb DEPS lanercnn_mapdb nlohmann_json::nlohmann_json)
 # The OpenDRIVE reference-line maths is internal to mapdb and tested directly.
 target_include_directories(mapdb_tests PRIVATE ${PROJECT_SOURCE_DIR}/mapdb/src)
+# Projector tests check against GeographicLib's own forward/reverse.
+target_link_libraries(mapdb_tests PRIVATE GeographicLib::GeographicLib)
 foreach(_module scenes model eval)
   if(TARGET lanercnn_${_module})
     lanercnn_add_tests(${_module} DEPS lanercnn_${_module} nlohmann_json::nlohmann_json)

@@ -3,15 +3,24 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_format.h"
+#include "geo_projector.h"
 #include "lanelet2_utm.h"
 
 namespace lanercnn::mapdb {
 
 absl::StatusOr<std::string> LaneGraphToGeoJson(const MapInfo& info, const LaneGraph& graph,
                                                const GeoJsonOptions& options) {
-  const bool geodetic = !options.local_coordinates && graph.frame.kind == "utm";
+  const bool geo_kind = geo::IsGeoFrameKind(graph.frame.kind);
+  const bool geodetic = !options.local_coordinates && (graph.frame.kind == "utm" || geo_kind);
   std::optional<lanelet2::UtmProjector> projector;
-  if (geodetic) {
+  // MGRS, LocalCartesian and TransverseMercator maps go back through the
+  // GeographicLib projector that made them, so the lanes land where they were.
+  std::optional<geo::GeoProjector> geo_projector;
+  if (geodetic && geo_kind) {
+    auto p = geo::GeoProjector::Create(graph.frame);
+    if (!p.ok()) return p.status();
+    geo_projector.emplace(std::move(*p));
+  } else if (geodetic) {
     auto p = lanelet2::UtmProjector::Create(graph.frame.utm_zone, graph.frame.utm_north);
     if (!p.ok()) return p.status();
     projector.emplace(std::move(*p));
@@ -19,7 +28,11 @@ absl::StatusOr<std::string> LaneGraphToGeoJson(const MapInfo& info, const LaneGr
   auto coordinates = [&](const Polyline& line) -> absl::StatusOr<nlohmann::json> {
     nlohmann::json coords = nlohmann::json::array();
     for (const Point2& pt : line) {
-      if (projector) {
+      if (geo_projector) {
+        auto ll = geo_projector->Inverse(pt);
+        if (!ll.ok()) return ll.status();
+        coords.push_back({ll->lon, ll->lat});
+      } else if (projector) {
         auto ll = projector->Inverse(pt.x + graph.frame.origin_x, pt.y + graph.frame.origin_y);
         if (!ll.ok()) return ll.status();
         coords.push_back({ll->lon, ll->lat});

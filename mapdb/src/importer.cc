@@ -32,6 +32,38 @@ absl::StatusOr<MapFormat> ParseMapFormat(std::string_view name) {
       name));
 }
 
+std::string_view ProjectorName(Projector p) {
+  switch (p) {
+    case Projector::kUtm: return "utm";
+    case Projector::kMgrs: return "mgrs";
+    case Projector::kLocalCartesian: return "local_cartesian";
+    case Projector::kTransverseMercator: return "transverse_mercator";
+  }
+  return "utm";
+}
+
+absl::StatusOr<Projector> ParseProjector(std::string_view name, std::string_view field) {
+  for (Projector p : {Projector::kUtm, Projector::kMgrs, Projector::kLocalCartesian,
+                      Projector::kTransverseMercator}) {
+    if (name == ProjectorName(p)) return p;
+  }
+  // Autoware's projector_type spellings (map_projector_info.yaml).
+  if (name == "MGRS") return Projector::kMgrs;
+  if (name == "LocalCartesianUTM") return Projector::kUtm;
+  if (name == "LocalCartesian") return Projector::kLocalCartesian;
+  if (name == "TransverseMercator") return Projector::kTransverseMercator;
+  if (name == "Local" || name == "local") {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "%s: projector '%s' (x, y from the nodes' local_x/local_y tags) is not supported; use "
+        "utm, mgrs, local_cartesian or transverse_mercator",
+        field, name));
+  }
+  return absl::InvalidArgumentError(absl::StrFormat(
+      "%s: unknown projector '%s' (expected utm, mgrs, local_cartesian or transverse_mercator, "
+      "or Autoware's MGRS, LocalCartesianUTM, LocalCartesian, TransverseMercator)",
+      field, name));
+}
+
 namespace {
 
 std::string_view SkipSpaceAndBom(std::string_view s) {

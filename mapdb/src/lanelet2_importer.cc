@@ -4,6 +4,8 @@
 // version of this comment):
 //  - Nodes are WGS84 lat/lon, projected to UTM (lanelet2_utm.h) in the frame
 //    chosen by ImportOptions' rule; maps near (0, 0) are INTERACTION maps.
+//    ImportOptions::projector picks Autoware's MGRS, LocalCartesian or
+//    TransverseMercator instead (geo_projector.h, GeographicLib).
 //  - Every relation tagged type=lanelet with a vehicle subtype becomes a Lane;
 //    its left/right member ways are the bounds, oriented so that both run in
 //    the driving direction with the left bound on the left.
@@ -32,6 +34,7 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
+#include "geo_projector.h"
 #include "lanelet2_utm.h"
 #include "lanercnn/base/numbers.h"
 #include "lanercnn/mapdb/file_io.h"
@@ -162,6 +165,7 @@ class Importer {
 
   absl::Status ParseNodes(pugi::xml_node root);
   absl::Status ChooseFrameAndProject();
+  absl::Status ProjectWithGeographicLib();
   absl::Status ParseWaysAndRelations(pugi::xml_node root);
   absl::Status CollectLanelets(pugi::xml_node root);
   absl::StatusOr<Bound> ResolveBound(pugi::xml_node lanelet, int64_t lanelet_id,
@@ -223,8 +227,10 @@ absl::Status Importer::ChooseFrameAndProject() {
     return absl::InvalidArgumentError(absl::StrFormat(
         "%s: give both origin_lat and origin_lon, or neither", file_));
   }
+  if (options_.projector != Projector::kUtm) return ProjectWithGeographicLib();
   MapFrame& frame = graph_.frame;
   frame.kind = "utm";
+  frame.vertical_datum = options_.vertical_datum;
   double origin_lat = 0.0;
   double origin_lon = 0.0;
   bool interaction = false;
@@ -287,6 +293,58 @@ absl::Status Importer::ChooseFrameAndProject() {
     }
     node.xy = {xy->x - frame.origin_x, xy->y - frame.origin_y};
   }
+  return absl::OkStatus();
+}
+
+// MGRS, LocalCartesian and TransverseMercator (Autoware's projectors), all
+// through GeographicLib; UTM stays on PROJ above so existing maps are unchanged.
+absl::Status Importer::ProjectWithGeographicLib() {
+  std::string grid = options_.mgrs_grid;
+  std::string grid_source;
+  if (options_.projector == Projector::kMgrs && grid.empty()) {
+    // No grid given: the square of the origin, else of the nodes' mean (as
+    // Autoware's deprecated loader derives it from the map).
+    double lat = 0.0;
+    double lon = 0.0;
+    if (options_.origin_lat.has_value()) {
+      lat = *options_.origin_lat;
+      lon = *options_.origin_lon;
+      grid_source = "the given origin";
+    } else {
+      for (const auto& [id, node] : nodes_) {
+        lat += node.lat;
+        lon += node.lon;
+      }
+      lat /= static_cast<double>(nodes_.size());
+      lon /= static_cast<double>(nodes_.size());
+      grid_source = absl::StrFormat("the mean of the map's %d nodes", nodes_.size());
+    }
+    auto derived = geo::MgrsGridOf(lat, lon);
+    if (!derived.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("%s: mgrs_grid: %s", file_, derived.status().message()));
+    }
+    grid = *derived;
+  }
+  auto frame = geo::MakeGeoFrame(options_.projector, options_.origin_lat, options_.origin_lon,
+                                 options_.origin_alt, grid);
+  if (!frame.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("%s: %s", file_, frame.status().message()));
+  }
+  if (!grid_source.empty()) frame->description += " (square of " + grid_source + ")";
+  frame->vertical_datum = options_.vertical_datum;
+  auto projector = geo::GeoProjector::Create(*frame);
+  if (!projector.ok()) return projector.status();
+  for (auto& [id, node] : nodes_) {
+    auto xy = projector->Forward(node.lat, node.lon);
+    if (!xy.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("%s: node %d: %s", file_, id, xy.status().message()));
+    }
+    node.xy = *xy;
+  }
+  graph_.frame = std::move(*frame);
   return absl::OkStatus();
 }
 

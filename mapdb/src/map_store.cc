@@ -123,6 +123,11 @@ nlohmann::json FrameToJson(const MapFrame& f) {
                       {"description", f.description}};
   if (f.origin_lat) j["origin_lat"] = *f.origin_lat;
   if (f.origin_lon) j["origin_lon"] = *f.origin_lon;
+  // Keys added with the Autoware projectors; absent in older rows, so the
+  // JSON text keeps old stores readable without a schema change.
+  if (f.origin_alt) j["origin_alt"] = *f.origin_alt;
+  if (!f.mgrs_grid.empty()) j["mgrs_grid"] = f.mgrs_grid;
+  if (!f.vertical_datum.empty()) j["vertical_datum"] = f.vertical_datum;
   return j;
 }
 
@@ -139,6 +144,9 @@ MapFrame FrameFromJson(const std::string& text) {
   f.description = j.value("description", "");
   if (j.contains("origin_lat") && j["origin_lat"].is_number()) f.origin_lat = j["origin_lat"];
   if (j.contains("origin_lon") && j["origin_lon"].is_number()) f.origin_lon = j["origin_lon"];
+  if (j.contains("origin_alt") && j["origin_alt"].is_number()) f.origin_alt = j["origin_alt"];
+  f.mgrs_grid = j.value("mgrs_grid", "");
+  f.vertical_datum = j.value("vertical_datum", "");
   return f;
 }
 

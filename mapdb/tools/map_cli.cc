@@ -1,6 +1,7 @@
 // lanercnn-map: ingest, inspect, query, export and validate maps in a store.
 //
-//   lanercnn-map ingest   --db maps.db [--map-id ID] [--format F] [--origin LAT,LON] FILE...
+//   lanercnn-map ingest   --db maps.db [--map-id ID] [--format F] [--origin LAT,LON[,ALT]]
+//                         [--projector P] [--mgrs-grid G] [--projector-info YAML] FILE...
 //   lanercnn-map list     --db maps.db [--json]
 //   lanercnn-map info     --db maps.db MAP_ID [--json]
 //   lanercnn-map query    --db maps.db MAP_ID (--bbox X0,Y0,X1,Y1 | --point X,Y [--radius R])
@@ -31,6 +32,7 @@
 #include "lanercnn/mapdb/geojson.h"
 #include "lanercnn/mapdb/importer.h"
 #include "lanercnn/mapdb/map_store.h"
+#include "lanercnn/mapdb/projector_info.h"
 
 namespace lanercnn::mapdb {
 namespace {
@@ -50,6 +52,12 @@ nlohmann::json InfoToJson(const MapInfo& m) {
           {"frame",
            {{"kind", m.frame.kind},
             {"utm_zone", m.frame.utm_zone},
+            {"utm_north", m.frame.utm_north},
+            {"mgrs_grid", m.frame.mgrs_grid},
+            {"origin_lat", m.frame.origin_lat ? nlohmann::json(*m.frame.origin_lat) : nlohmann::json()},
+            {"origin_lon", m.frame.origin_lon ? nlohmann::json(*m.frame.origin_lon) : nlohmann::json()},
+            {"origin_alt", m.frame.origin_alt ? nlohmann::json(*m.frame.origin_alt) : nlohmann::json()},
+            {"vertical_datum", m.frame.vertical_datum},
             {"origin_x", m.frame.origin_x},
             {"origin_y", m.frame.origin_y},
             {"proj_definition", m.frame.proj_definition},
@@ -98,6 +106,9 @@ struct IngestArgs {
   std::string map_id;
   std::string format = "auto";
   std::string origin;
+  std::string projector;       // Empty: map_projector_info.yaml beside the file, else utm.
+  std::string mgrs_grid;
+  std::string projector_info;  // An explicit map_projector_info.yaml.
   std::vector<std::string> files;
   bool verbose = false;
   bool seal = false;  // Leave the store in one file, ready to publish.
@@ -113,13 +124,44 @@ int IngestFiles(const std::string& db, const IngestArgs& args) {
   if (!format.ok()) return Fail(format.status());
   ImportOptions options;
   if (!args.origin.empty()) {
-    double lat = 0, lon = 0;
-    if (std::sscanf(args.origin.c_str(), "%lf,%lf", &lat, &lon) != 2) {
-      std::cerr << "lanercnn-map: error: --origin wants LAT,LON, got '" << args.origin << "'\n";
+    double lat = 0, lon = 0, alt = 0;
+    char extra = 0;
+    const int n = std::sscanf(args.origin.c_str(), "%lf,%lf,%lf%c", &lat, &lon, &alt, &extra);
+    if (n != 2 && n != 3) {
+      std::cerr << "lanercnn-map: error: --origin wants LAT,LON or LAT,LON,ALT, got '"
+                << args.origin << "'\n";
       return 2;
     }
     options.origin_lat = lat;
     options.origin_lon = lon;
+    if (n == 3) options.origin_alt = alt;
+  }
+  if (!args.projector.empty()) {
+    auto projector = ParseProjector(args.projector, "--projector");
+    if (!projector.ok()) {
+      std::cerr << "lanercnn-map: error: " << projector.status().message() << "\n";
+      return 2;
+    }
+    options.projector = *projector;
+  }
+  options.mgrs_grid = args.mgrs_grid;
+  if (!args.mgrs_grid.empty()) {
+    if (args.projector.empty()) options.projector = Projector::kMgrs;
+    if (options.projector != Projector::kMgrs) {
+      std::cerr << "lanercnn-map: error: --mgrs-grid needs --projector mgrs\n";
+      return 2;
+    }
+  }
+  const bool explicit_projector = !args.projector.empty() || !args.mgrs_grid.empty();
+  if (!args.projector_info.empty()) {
+    if (explicit_projector || !args.origin.empty()) {
+      std::cerr << "lanercnn-map: error: --projector-info excludes --projector, --mgrs-grid and "
+                   "--origin\n";
+      return 2;
+    }
+    auto yaml = ReadFile(args.projector_info);
+    if (!yaml.ok()) return Fail(yaml.status());
+    if (auto s = ApplyMapProjectorInfo(*yaml, args.projector_info, options); !s.ok()) return Fail(s);
   }
   if (std::filesystem::is_symlink(db)) {
     std::cerr << "lanercnn-map: error: " << db
@@ -134,9 +176,32 @@ int IngestFiles(const std::string& db, const IngestArgs& args) {
     const auto start = std::chrono::steady_clock::now();
     auto bytes = ReadFile(file);
     if (!bytes.ok()) { ++failures; Fail(bytes.status()); continue; }
+    // Autoware keeps the projector in map_projector_info.yaml beside the map;
+    // flags on the command line win over it.
+    ImportOptions file_options = options;
+    const MapFormat file_format =
+        *format != MapFormat::kUnspecified
+            ? *format
+            : DetectMapFormat(file, *bytes).value_or(MapFormat::kUnspecified);
+    if (file_format == MapFormat::kLanelet2Osm && args.projector_info.empty() &&
+        !explicit_projector && args.origin.empty()) {
+      const std::filesystem::path beside =
+          std::filesystem::path(file).parent_path() / std::string(kMapProjectorInfoFileName);
+      std::error_code ec;
+      if (std::filesystem::is_regular_file(beside, ec)) {
+        auto yaml = ReadFile(beside.string());
+        if (!yaml.ok()) { ++failures; Fail(yaml.status()); continue; }
+        if (auto s = ApplyMapProjectorInfo(*yaml, beside.string(), file_options); !s.ok()) {
+          ++failures; Fail(s); continue;
+        }
+        std::fprintf(stderr, "%s: projector %s from %s\n", file.c_str(),
+                     std::string(ProjectorName(file_options.projector)).c_str(),
+                     beside.string().c_str());
+      }
+    }
     Progress progress(file);
     progress("parsing", 0.0);
-    auto graph = ImportMap(*bytes, file, *format, options);
+    auto graph = ImportMap(*bytes, file, *format, file_options);
     if (!graph.ok()) { ++failures; Fail(graph.status()); continue; }
     IngestRequest request;
     request.map_id = args.map_id.empty() ? FileStem(file) : args.map_id;
@@ -288,6 +353,15 @@ int RunInfo(const std::string& db, const std::string& map_id, bool json) {
   if (!m.frame.proj_definition.empty()) {
     std::printf("projection %s, origin (%.3f, %.3f)\n", m.frame.proj_definition.c_str(),
                 m.frame.origin_x, m.frame.origin_y);
+  }
+  if (!m.frame.mgrs_grid.empty()) std::printf("mgrs grid  %s\n", m.frame.mgrs_grid.c_str());
+  if (m.frame.origin_lat && m.frame.origin_lon) {
+    std::printf("origin     lat %.9f, lon %.9f", *m.frame.origin_lat, *m.frame.origin_lon);
+    if (m.frame.origin_alt) std::printf(", alt %.3f m", *m.frame.origin_alt);
+    std::printf("\n");
+  }
+  if (!m.frame.vertical_datum.empty()) {
+    std::printf("vertical   %s\n", m.frame.vertical_datum.c_str());
   }
   std::printf("bbox       [%.2f, %.2f] - [%.2f, %.2f] (%.0f x %.0f m)\n", m.bbox.min_x,
               m.bbox.min_y, m.bbox.max_x, m.bbox.max_y, m.bbox.max_x - m.bbox.min_x,
@@ -444,7 +518,16 @@ int main(int argc, char** argv) {
                          "auto, lanelet2_osm, commonroad_xml, argoverse2_json, argoverse1_csv or "
                          "opendrive")
       ->default_val("auto");
-  ingest_cmd->add_option("--origin", ingest.origin, "Lanelet2: geodetic origin LAT,LON of the local frame");
+  ingest_cmd->add_option("--origin", ingest.origin,
+                         "Lanelet2: geodetic origin LAT,LON[,ALT] of the local frame (ALT: "
+                         "local_cartesian's height, m)");
+  ingest_cmd->add_option("--projector", ingest.projector,
+                         "Lanelet2: utm (default), mgrs, local_cartesian or transverse_mercator "
+                         "(default: map_projector_info.yaml beside the file, else utm)");
+  ingest_cmd->add_option("--mgrs-grid", ingest.mgrs_grid,
+                         "Lanelet2, mgrs: the 100 km square, e.g. 54SUE");
+  ingest_cmd->add_option("--projector-info", ingest.projector_info,
+                         "Lanelet2: an Autoware map_projector_info.yaml to use");
   ingest_cmd->add_flag("-v,--verbose", ingest.verbose, "Print every warning");
   ingest_cmd->add_option("files", ingest.files,
                          "Map files (.osm, .xml, .json, .csv, .xodr; .gz accepted)")
@@ -462,7 +545,16 @@ int main(int argc, char** argv) {
                           "opendrive")
       ->default_val("auto");
   publish_cmd->add_option("--map-id", publish.map_id, "Map id (default: the file name without extensions)");
-  publish_cmd->add_option("--origin", publish.origin, "Lanelet2: geodetic origin LAT,LON of the local frame");
+  publish_cmd->add_option("--origin", publish.origin,
+                         "Lanelet2: geodetic origin LAT,LON[,ALT] of the local frame (ALT: "
+                         "local_cartesian's height, m)");
+  publish_cmd->add_option("--projector", publish.projector,
+                         "Lanelet2: utm (default), mgrs, local_cartesian or transverse_mercator "
+                         "(default: map_projector_info.yaml beside the file, else utm)");
+  publish_cmd->add_option("--mgrs-grid", publish.mgrs_grid,
+                         "Lanelet2, mgrs: the 100 km square, e.g. 54SUE");
+  publish_cmd->add_option("--projector-info", publish.projector_info,
+                         "Lanelet2: an Autoware map_projector_info.yaml to use");
   publish_cmd->add_option("--keep", keep, "Older releases to keep for servers still reading them")
       ->default_val(3);
   publish_cmd->add_option("files", publish.files,

@@ -15,8 +15,22 @@ mapdb::MapFormat FromProto(v1::MapFormat format) {
 v1::MapFrame ToProto(const mapdb::MapFrame& f) {
   v1::MapFrame out;
   const bool utm = f.kind == "utm";
-  out.set_kind(utm ? v1::MAP_FRAME_KIND_UTM : v1::MAP_FRAME_KIND_LOCAL);
+  const bool mgrs = f.kind == "mgrs";
   if (utm) {
+    out.set_kind(v1::MAP_FRAME_KIND_UTM);
+  } else if (mgrs) {
+    out.set_kind(v1::MAP_FRAME_KIND_MGRS);
+  } else if (f.kind == "local_cartesian") {
+    out.set_kind(v1::MAP_FRAME_KIND_LOCAL_CARTESIAN);
+  } else if (f.kind == "transverse_mercator") {
+    out.set_kind(v1::MAP_FRAME_KIND_TRANSVERSE_MERCATOR);
+  } else {
+    out.set_kind(v1::MAP_FRAME_KIND_LOCAL);
+  }
+  out.set_mgrs_grid(f.mgrs_grid);
+  if (f.origin_alt) out.set_origin_alt(*f.origin_alt);
+  out.set_vertical_datum(f.vertical_datum);
+  if (utm || mgrs) {
     out.set_utm_zone(f.utm_zone);
     out.set_utm_north(f.utm_north);
   }

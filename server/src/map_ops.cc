@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_format.h"
 #include "lanercnn/mapdb/importer.h"
+#include "lanercnn/mapdb/projector_info.h"
 #include "lanercnn/server/map_convert.h"
 
 namespace lanercnn::server {
@@ -351,6 +352,29 @@ RpcError MapOps::Upload::Add(const v1::IngestMapRequest& m) {
         !(o.av1_neighbor_max_angle_deg() > 0 && o.av1_neighbor_max_angle_deg() <= 90)) {
       e.AddViolation("header.options.av1_neighbor_max_angle_deg", "must be in (0, 90]");
     }
+    if (!v1::MapProjector_IsValid(o.projector())) {
+      e.AddViolation("header.options.projector", absl::StrFormat("unknown projector %d", o.projector()));
+    }
+    if (o.has_origin_alt() && !(std::isfinite(o.origin_alt()) && std::abs(o.origin_alt()) <= 1e5)) {
+      e.AddViolation("header.options.origin_alt", "must be in [-100000, 100000]");
+    }
+    if (o.mgrs_grid().size() > 16) {
+      e.AddViolation("header.options.mgrs_grid", "must be at most 16 bytes, e.g. 54SUE");
+    }
+    if (o.vertical_datum().size() > 64) {
+      e.AddViolation("header.options.vertical_datum", "must be at most 64 bytes");
+    }
+    if (o.projector_info_yaml().size() > 64 * 1024) {
+      e.AddViolation("header.options.projector_info_yaml", "must be at most 64 KiB");
+    }
+    if (!o.projector_info_yaml().empty() &&
+        (o.projector() != v1::MAP_PROJECTOR_UNSPECIFIED || !o.mgrs_grid().empty() ||
+         o.has_origin_lat() || o.has_origin_lon() || o.has_origin_alt() ||
+         !o.vertical_datum().empty())) {
+      e.AddViolation("header.options.projector_info_yaml",
+                     "set either projector_info_yaml or projector, mgrs_grid, origin_lat, "
+                     "origin_lon, origin_alt and vertical_datum, not both");
+    }
     if (h.has_total_size() && h.total_size() < 0) {
       e.AddViolation("header.total_size", "must be >= 0");
     }
@@ -455,6 +479,26 @@ RpcError MapOps::Upload::Commit(const std::function<RpcError()>& abandoned,
   const v1::IngestOptions& o = h.options();
   if (o.has_origin_lat()) options.origin_lat = o.origin_lat();
   if (o.has_origin_lon()) options.origin_lon = o.origin_lon();
+  if (o.has_origin_alt()) options.origin_alt = o.origin_alt();
+  options.mgrs_grid = o.mgrs_grid();
+  options.vertical_datum = o.vertical_datum();
+  switch (o.projector()) {
+    case v1::MAP_PROJECTOR_MGRS: options.projector = mapdb::Projector::kMgrs; break;
+    case v1::MAP_PROJECTOR_LOCAL_CARTESIAN:
+      options.projector = mapdb::Projector::kLocalCartesian;
+      break;
+    case v1::MAP_PROJECTOR_TRANSVERSE_MERCATOR:
+      options.projector = mapdb::Projector::kTransverseMercator;
+      break;
+    default: options.projector = mapdb::Projector::kUtm; break;
+  }
+  if (!o.projector_info_yaml().empty()) {
+    if (auto s = mapdb::ApplyMapProjectorInfo(o.projector_info_yaml(),
+                                              mapdb::kMapProjectorInfoFileName, options);
+        !s.ok()) {
+      return InvalidField("header.options.projector_info_yaml", std::string(s.message()));
+    }
+  }
   if (o.has_av1_successor_join_distance())
     options.av1_successor_join_m = o.av1_successor_join_distance();
   if (o.has_av1_neighbor_max_distance())

@@ -3,6 +3,7 @@
 #include <sys/wait.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -185,6 +186,85 @@ TEST_F(MapCliTest, DeleteRemovesTheMap) {
   const RunResult r = RunCli("info --db " + db_ + " demo_intersection");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_THAT(r.output, HasSubstr("no map with id 'demo_intersection'"));
+}
+
+// An Autoware map folder: lanelet2_map.osm beside map_projector_info.yaml
+// (MGRS 54SUE, Tokyo). The CLI must pick the projector up, record it, report
+// it and export back to the nodes' lat/lon.
+TEST_F(MapCliTest, AutowareMapFolderUsesMapProjectorInfoYaml) {
+  const std::filesystem::path folder = dir_ / "autoware_map";
+  std::filesystem::create_directories(folder);
+  {
+    std::ofstream osm(folder / "lanelet2_map.osm");
+    osm << "<?xml version='1.0'?>\n<osm version='0.6'>\n"
+           "  <node id='1' lat='35.6800000' lon='139.7000000' />\n"
+           "  <node id='2' lat='35.6800000' lon='139.7004000' />\n"
+           "  <node id='3' lat='35.6800300' lon='139.7000000' />\n"
+           "  <node id='4' lat='35.6800300' lon='139.7004000' />\n"
+           "  <way id='10'><nd ref='3' /><nd ref='4' /></way>\n"
+           "  <way id='11'><nd ref='1' /><nd ref='2' /></way>\n"
+           "  <relation id='7'><member type='way' ref='10' role='left' />"
+           "<member type='way' ref='11' role='right' /><tag k='type' v='lanelet' />"
+           "<tag k='subtype' v='road' /></relation>\n</osm>\n";
+    std::ofstream yaml(folder / "map_projector_info.yaml");
+    yaml << "projector_type: MGRS\nvertical_datum: WGS84\nmgrs_grid: 54SUE\n";
+  }
+  const std::string osm = (folder / "lanelet2_map.osm").string();
+  RunResult r = RunCli("ingest --db " + db_ + " " + osm);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("projector mgrs from"));
+
+  r = RunCli("info --db " + db_ + " lanelet2_map --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto info = nlohmann::json::parse(r.output);
+  EXPECT_EQ(info["frame"]["kind"], "mgrs");
+  EXPECT_EQ(info["frame"]["mgrs_grid"], "54SUE");
+  EXPECT_EQ(info["frame"]["utm_zone"], 54);
+  EXPECT_EQ(info["frame"]["vertical_datum"], "WGS84");
+  // MGRS x, y are metres inside the 100 km square.
+  EXPECT_GT(info["bbox"][0].get<double>(), 0.0);
+  EXPECT_LT(info["bbox"][2].get<double>(), 1e5);
+  r = RunCli("info --db " + db_ + " lanelet2_map");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("mgrs grid  54SUE"));
+
+  r = RunCli("export --db " + db_ + " lanelet2_map --boundaries");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto geo = nlohmann::json::parse(r.output);
+  int checked = 0;
+  for (const auto& f : geo["features"]) {
+    if (f["properties"]["kind"] == "centerline") continue;
+    for (const auto& c : f["geometry"]["coordinates"]) {
+      const double lon = c[0];
+      const double lat = c[1];
+      EXPECT_TRUE(std::abs(lon - 139.7) < 1e-7 || std::abs(lon - 139.7004) < 1e-7) << lon;
+      EXPECT_TRUE(std::abs(lat - 35.68) < 1e-7 || std::abs(lat - 35.68003) < 1e-7) << lat;
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 4);
+
+  // A flag wins over the YAML; bad flags are a bad command line naming the flag.
+  r = RunCli("ingest --db " + db_ + " --map-id tm --projector transverse_mercator --origin 35.68,139.7 " + osm);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = RunCli("info --db " + db_ + " tm --json");
+  EXPECT_EQ(nlohmann::json::parse(r.output)["frame"]["kind"], "transverse_mercator");
+  r = RunCli("ingest --db " + db_ + " --map-id x --projector lambert " + osm);
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("--projector: unknown projector 'lambert'"));
+  r = RunCli("ingest --db " + db_ + " --map-id x --projector local_cartesian " + osm);
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("origin: projector local_cartesian needs an origin"));
+  r = RunCli("ingest --db " + db_ + " --map-id x --mgrs-grid 54SUE77 " + osm);
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("mgrs_grid: '54SUE77'"));
+  {
+    std::ofstream yaml(folder / "map_projector_info.yaml");
+    yaml << "projector_type: LocalCartesian\nvertical_datum: WGS84\n";
+  }
+  r = RunCli("ingest --db " + db_ + " --map-id x " + osm);
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("map_projector_info.yaml: map_origin: missing"));
 }
 
 }  // namespace

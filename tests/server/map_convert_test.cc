@@ -40,5 +40,28 @@ TEST(MapConvert, MapInfo) {
   }
 }
 
+TEST(MapConvert, AutowareProjectorFrames) {
+  mapdb::MapInfo m;
+  m.frame.kind = "mgrs";
+  m.frame.utm_zone = 54;
+  m.frame.mgrs_grid = "54SUE";
+  m.frame.vertical_datum = "WGS84";
+  v1::MapFrame f = ToProto(m).frame();
+  EXPECT_EQ(f.kind(), v1::MAP_FRAME_KIND_MGRS);
+  EXPECT_EQ(f.utm_zone(), 54);
+  EXPECT_EQ(f.mgrs_grid(), "54SUE");
+  EXPECT_EQ(f.vertical_datum(), "WGS84");
+  EXPECT_FALSE(f.has_origin_alt());
+  m.frame = {};
+  m.frame.kind = "local_cartesian";
+  m.frame.origin_alt = 12.5;
+  f = ToProto(m).frame();
+  EXPECT_EQ(f.kind(), v1::MAP_FRAME_KIND_LOCAL_CARTESIAN);
+  EXPECT_DOUBLE_EQ(f.origin_alt(), 12.5);
+  EXPECT_EQ(f.utm_zone(), 0);
+  m.frame.kind = "transverse_mercator";
+  EXPECT_EQ(ToProto(m).frame().kind(), v1::MAP_FRAME_KIND_TRANSVERSE_MERCATOR);
+}
+
 }  // namespace
 }  // namespace lanercnn::server

@@ -28,6 +28,22 @@ enum class MapFormat : int {
 std::string_view MapFormatName(MapFormat f);  // "lanelet2_osm", "commonroad_xml", ..., "opendrive"
 absl::StatusOr<MapFormat> ParseMapFormat(std::string_view name);
 
+// How a Lanelet2 map's WGS84 lat/lon become local metres (docs/importers.md,
+// "Lanelet2 OSM"). kUtm is the default and Autoware's LocalCartesianUTM; the
+// others follow Autoware's map_projector_info.yaml projector types.
+enum class Projector : int {
+  kUtm = 0,                 // UTM of the origin's zone minus UTM(origin).
+  kMgrs = 1,                // UTM minus the south-west corner of an MGRS 100 km square.
+  kLocalCartesian = 2,      // East-north-up tangent plane at the origin (GeographicLib).
+  kTransverseMercator = 3,  // UTM's k0 on the origin's meridian, minus TM(origin).
+};
+// "utm", "mgrs", "local_cartesian", "transverse_mercator" (also MapFrame::kind).
+std::string_view ProjectorName(Projector p);
+// Accepts the names above and Autoware's projector_type values (MGRS,
+// LocalCartesianUTM, LocalCartesian, TransverseMercator); `field` names the
+// option in the error.
+absl::StatusOr<Projector> ParseProjector(std::string_view name, std::string_view field);
+
 struct ImportOptions {
   // Lanelet2 OSM: the geodetic origin of the local frame. When unset, a map
   // whose coordinates all lie within 1 degree of (0, 0) uses the INTERACTION
@@ -36,6 +52,16 @@ struct ImportOptions {
   // the origin's zone.
   std::optional<double> origin_lat;
   std::optional<double> origin_lon;
+  // Lanelet2 OSM: the projector. kMgrs needs `mgrs_grid` (a 100 km square such
+  // as "54SUE"); kLocalCartesian and kTransverseMercator need the origin.
+  Projector projector = Projector::kUtm;
+  std::string mgrs_grid;
+  // Lanelet2 OSM, kLocalCartesian: ellipsoidal height, metres, of the tangent
+  // plane's origin (default 0); every node is taken to lie at this height.
+  std::optional<double> origin_alt;
+  // Recorded with the frame (Autoware's vertical_datum, e.g. "WGS84"); not
+  // applied, since the importer keeps only x, y.
+  std::string vertical_datum;
   // Argoverse 1 CSV: end points closer than this join as successor/predecessor.
   double av1_successor_join_m = 0.05;
   // Argoverse 1 CSV: neighbour inference thresholds (lateral distance, angle).

@@ -72,6 +72,12 @@ struct LaneRelation {
 // How the map's local metric frame relates to the world.
 struct MapFrame {
   // "utm": x, y = UTM(lat, lon) in `utm_zone` minus (origin_x, origin_y).
+  // "mgrs": as "utm", (origin_x, origin_y) being the south-west corner of
+  // the MGRS 100 km square `mgrs_grid` (Autoware's MGRS projector).
+  // "local_cartesian": east, north of GeographicLib's LocalCartesian at
+  // (origin_lat, origin_lon, origin_alt); origin_x = origin_y = 0.
+  // "transverse_mercator": GeographicLib's TransverseMercatorExact with UTM's
+  // scale on the meridian origin_lon, minus (origin_x, origin_y) = TM(origin).
   // "local": the source was already metric. Its geo-reference, when it has
   // one (OpenDRIVE's <geoReference>), is proj_definition, and x, y plus
   // (origin_x, origin_y) are coordinates in that projection.
@@ -82,6 +88,9 @@ struct MapFrame {
   double origin_y = 0.0;
   std::optional<double> origin_lat;  // The geodetic point whose projection is the origin.
   std::optional<double> origin_lon;
+  std::optional<double> origin_alt;  // "local_cartesian": the tangent plane's height, metres.
+  std::string mgrs_grid;             // "mgrs": the 100 km square, e.g. "54SUE".
+  std::string vertical_datum;        // As given (Autoware's vertical_datum), else empty.
   std::string proj_definition;  // PROJ string of the projection ("utm"; "local" when known).
   std::string description;      // Human-readable, e.g. "INTERACTION LL2XYProjector(0,0)".
 };
