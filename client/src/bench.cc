@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <mutex>
@@ -45,6 +46,7 @@ BenchResult RunBench(const ClientOptions& client_options, const BenchOptions& op
   std::mutex mutex;
   std::vector<double> latencies, server_totals, engine_times;
   std::array<double, 7> stage_sums{};
+  std::atomic<int64_t> claimed{0};  // Measured scenes sent (max_scenes).
   std::vector<std::thread> threads;
   for (int t = 0; t < options.concurrency; ++t) {
     threads.emplace_back([&, t] {
@@ -54,22 +56,58 @@ BenchResult RunBench(const ClientOptions& client_options, const BenchOptions& op
       std::array<double, 7> my_stages{};
       std::map<std::string, int64_t> codes;
       int64_t forecasts = 0;
+      int64_t my_scenes = 0;
       size_t next = static_cast<size_t>(t) % options.scenes.size();
+      const int batch = std::max(1, options.batch);
+      // Adds one OK response's numbers.
+      auto count_ok = [&](const v1::PredictResponse& response) {
+        forecasts += response.forecasts_size();
+        const std::array<double, 7> st = StagesMs(response.timings());
+        for (size_t i = 0; i < st.size(); ++i) my_stages[i] += st[i];
+        my_totals.push_back(response.timings().total_us() / 1e3);
+        my_engine.push_back(st[3] + st[4] + st[5] + st[6]);
+      };
       while (true) {
         const auto t0 = Clock::now();
         if (t0 >= stop) break;
-        auto r = client->Predict(options.scenes[next]);
+        const bool measured = t0 >= measure_from;
+        int n = batch;
+        if (measured && options.max_scenes > 0) {
+          const int64_t before = claimed.fetch_add(batch);
+          if (before >= options.max_scenes) break;
+          n = static_cast<int>(std::min<int64_t>(batch, options.max_scenes - before));
+        }
+        if (options.batch <= 1) {
+          auto r = client->Predict(options.scenes[next]);
+          const auto t1 = Clock::now();
+          next = (next + 1) % options.scenes.size();
+          if (!measured) continue;
+          mine.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+          ++my_scenes;
+          ++codes[StatusCodeName(r.error.code)];
+          if (r.ok()) count_ok(r.value);
+          continue;
+        }
+        std::vector<v1::PredictRequest> items;
+        items.reserve(static_cast<size_t>(n));
+        for (int i = 0; i < n; ++i) {
+          items.push_back(options.scenes[next]);
+          next = (next + 1) % options.scenes.size();
+        }
+        auto r = client->PredictBatch(items);
         const auto t1 = Clock::now();
-        next = (next + 1) % options.scenes.size();
-        if (t0 < measure_from) continue;
+        if (!measured) continue;
         mine.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
-        ++codes[StatusCodeName(r.error.code)];
-        if (!r.ok()) continue;
-        forecasts += r.value.forecasts_size();
-        const std::array<double, 7> st = StagesMs(r.value.timings());
-        for (size_t i = 0; i < st.size(); ++i) my_stages[i] += st[i];
-        my_totals.push_back(r.value.timings().total_us() / 1e3);
-        my_engine.push_back(st[3] + st[4] + st[5] + st[6]);
+        my_scenes += n;
+        if (!r.ok()) {
+          codes[StatusCodeName(r.error.code)] += n;
+          continue;
+        }
+        for (const v1::PredictBatchItem& item : r.value.items()) {
+          const auto code = static_cast<grpc::StatusCode>(item.status().code());
+          ++codes[StatusCodeName(code)];
+          if (code == grpc::StatusCode::OK) count_ok(item.response());
+        }
       }
       std::lock_guard<std::mutex> lock(mutex);
       latencies.insert(latencies.end(), mine.begin(), mine.end());
@@ -78,13 +116,14 @@ BenchResult RunBench(const ClientOptions& client_options, const BenchOptions& op
       for (size_t i = 0; i < stage_sums.size(); ++i) stage_sums[i] += my_stages[i];
       for (const auto& [k, v] : codes) result.by_code[k] += v;
       result.forecasts += forecasts;
+      result.requests += my_scenes;
     });
   }
   for (std::thread& t : threads) t.join();
   const auto end = Clock::now();
   result.seconds = std::chrono::duration<double>(end - std::max(measure_from, start)).count();
   std::sort(latencies.begin(), latencies.end());
-  result.requests = static_cast<int64_t>(latencies.size());
+  result.calls = static_cast<int64_t>(latencies.size());
   result.qps = result.seconds > 0 ? static_cast<double>(result.requests) / result.seconds : 0;
   result.p50_ms = Percentile(latencies, 0.50);
   result.p90_ms = Percentile(latencies, 0.90);
@@ -107,9 +146,11 @@ BenchResult RunBench(const ClientOptions& client_options, const BenchOptions& op
 
 std::string FormatBenchResult(const BenchOptions& options, const BenchResult& r) {
   std::string out = absl::StrFormat(
-      "bench: %d scenes, concurrency %d, %.1f s measured (after %.1f s warm-up)\n",
-      options.scenes.size(), options.concurrency, r.seconds, options.warmup_seconds);
-  out += absl::StrFormat("requests %d   QPS %.1f   forecasts/s %.1f\n", r.requests, r.qps,
+      "bench: %d scenes, concurrency %d, batch %d, %.1f s measured (after %.1f s warm-up)\n",
+      options.scenes.size(), options.concurrency, std::max(1, options.batch), r.seconds,
+      options.warmup_seconds);
+  out += absl::StrFormat("requests %d (calls %d)   QPS %.1f   forecasts/s %.1f\n", r.requests,
+                         r.calls, r.qps,
                          r.seconds > 0 ? static_cast<double>(r.forecasts) / r.seconds : 0.0);
   out += absl::StrFormat("latency ms: p50 %.2f  p90 %.2f  p99 %.2f  max %.2f  mean %.2f\n",
                          r.p50_ms, r.p90_ms, r.p99_ms, r.max_ms, r.mean_ms);
@@ -133,6 +174,8 @@ std::string FormatBenchResult(const BenchOptions& options, const BenchResult& r)
 std::string BenchResultJson(const BenchOptions& options, const BenchResult& r) {
   nlohmann::json j = {{"scenes", options.scenes.size()},
                       {"concurrency", options.concurrency},
+                      {"batch", std::max(1, options.batch)},
+                      {"calls", r.calls},
                       {"seconds", r.seconds},
                       {"requests", r.requests},
                       {"qps", r.qps},

@@ -20,6 +20,7 @@ std::string ServiceConfigJson(int max_attempts) {
   "methodConfig": [{
     "name": [
       {"service": "lanercnn.v1.Forecaster", "method": "Predict"},
+      {"service": "lanercnn.v1.Forecaster", "method": "PredictBatch"},
       {"service": "lanercnn.v1.MapService", "method": "ListMaps"},
       {"service": "lanercnn.v1.MapService", "method": "GetMap"},
       {"service": "lanercnn.v1.MapService", "method": "QueryLanes"},
@@ -253,6 +254,18 @@ Result<v1::PredictResponse> Client::Predict(const v1::PredictRequest& request) {
   grpc::ClientContext context;
   Prepare(context, false);
   r.error = RpcError::FromGrpc(forecaster_->Predict(&context, request, &r.value));
+  return r;
+}
+
+Result<v1::PredictBatchResponse> Client::PredictBatch(
+    const std::vector<v1::PredictRequest>& requests) {
+  v1::PredictBatchRequest batch;
+  batch.mutable_requests()->Reserve(static_cast<int>(requests.size()));
+  for (const v1::PredictRequest& q : requests) *batch.add_requests() = q;
+  Result<v1::PredictBatchResponse> r;
+  grpc::ClientContext context;
+  Prepare(context, false);
+  r.error = RpcError::FromGrpc(forecaster_->PredictBatch(&context, batch, &r.value));
   return r;
 }
 

@@ -4,7 +4,7 @@
 //   lanercnn-client maps list|ingest|info|delete|lanes ...
 //   lanercnn-client health [--wait SECONDS]
 //   lanercnn-client status | reload [--version V]
-//   lanercnn-client bench SCENE... [--concurrency N] [--duration S]
+//   lanercnn-client bench SCENE... [--concurrency N] [--duration S] [--batch N] [--scenes-total N]
 //
 // Exit codes: 0 success, 1 the call failed (or health is not SERVING), 2 bad
 // command line or unreadable input.
@@ -274,6 +274,9 @@ int main(int argc, char** argv) {
   bench->add_option("--modes", bench_modes, "K per request [server default]");
   bench->add_option("--map-id", bench_map, "map id for every scene");
   bench->add_flag("--channel-per-thread", bo.channel_per_thread, "one connection per thread");
+  bench->add_option("--batch", bo.batch, "scenes per call; > 1 sends PredictBatch calls [1]");
+  bench->add_option("--scenes-total", bo.max_scenes,
+                    "stop after this many measured scenes (0: run for --duration) [0]");
   bench->add_flag("--json", bench_json, "print JSON");
 
   CLI11_PARSE(app, argc, argv);

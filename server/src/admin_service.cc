@@ -11,6 +11,14 @@ void AdminService::FillStatus(ServerCore& core, bool include_maps, v1::ServerSta
   s.set_state(core.state());
   s.set_server_version(ServerVersion());
   if (const ModelPtr m = core.models().Current()) *s.mutable_model() = m->info;
+  if (const ModelSetPtr set = core.models().Served()) {
+    for (const auto& [version, model] : set->versions) {
+      v1::ServedModel* served = s.add_served_models();
+      *served->mutable_model() = model->info;
+      for (const std::string& label : set->LabelsOf(version)) served->add_labels(label);
+      served->set_is_default(version == set->default_version);
+    }
+  }
   s.set_last_reload_result(core.models().last_reload_result());
   *s.mutable_start_time() = core.start_time();
   *s.mutable_uptime() = google::protobuf::util::TimeUtil::NanosecondsToDuration(

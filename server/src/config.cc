@@ -105,7 +105,38 @@ absl::Status ApplyLimits(const Json& j, ServerLimits& l) {
   r.Double("max_query_radius", l.max_query_radius);
   r.Int("max_list_page_size", l.max_list_page_size);
   r.Double("max_distance_from_map", l.max_distance_from_map);
+  r.Int("max_batch_items", l.max_batch_items);
+  r.Int("max_batch_actors", l.max_batch_actors);
   return r.Apply(j);
+}
+
+absl::Status ApplyVersionPolicy(const Json& j, ModelVersionPolicy& p) {
+  ObjectReader r("model_version_policy");
+  r.Int("latest", p.latest);
+  r.Custom("specific", [&p](const Json& v, const std::string& key) {
+    if (!v.is_array()) return TypeError(key, "an array of version numbers");
+    std::vector<int64_t> versions;
+    for (const Json& e : v) {
+      if (!e.is_number_integer()) return TypeError(key, "an array of version numbers");
+      versions.push_back(e.get<int64_t>());
+    }
+    p.specific = std::move(versions);
+    return absl::OkStatus();
+  });
+  return r.Apply(j);
+}
+
+absl::Status ApplyModelLabels(const Json& j, std::map<std::string, int64_t>& labels) {
+  if (!j.is_object()) return TypeError("model_labels", "an object of label -> version");
+  std::map<std::string, int64_t> out;
+  for (const auto& [name, value] : j.items()) {
+    if (!value.is_number_integer()) {
+      return TypeError("model_labels." + name, "an integer version");
+    }
+    out[name] = value.get<int64_t>();
+  }
+  labels = std::move(out);
+  return absl::OkStatus();
 }
 
 absl::Status ApplyPolicy(const Json& j, ForecastPolicy& p) {
@@ -205,6 +236,12 @@ absl::Status ParseConfigJson(std::string_view text, ServerConfig& c) {
   r.Bool("read_only", c.read_only);
   r.String("weights", c.weights);
   r.String("model_repository", c.model_repository);
+  r.Custom("model_version_policy", [&c](const Json& v, const std::string&) {
+    return ApplyVersionPolicy(v, c.model_version_policy);
+  });
+  r.Custom("model_labels", [&c](const Json& v, const std::string&) {
+    return ApplyModelLabels(v, c.model_labels);
+  });
   r.Int("workers", c.workers);
   r.Int("engine_threads", c.engine_threads);
   r.Int("map_workers", c.map_workers);
@@ -286,6 +323,14 @@ absl::Status ValidateConfig(const ServerConfig& c) {
       Range(l.max_list_page_size >= 1, "limits.max_list_page_size", ">= 1"),
       Range(std::isfinite(l.max_distance_from_map) && l.max_distance_from_map >= 0,
             "limits.max_distance_from_map", ">= 0"),
+      Range(l.max_batch_items >= 0, "limits.max_batch_items", ">= 0"),
+      Range(l.max_batch_actors >= 0, "limits.max_batch_actors", ">= 0"),
+      Range(c.model_version_policy.latest >= 1 && c.model_version_policy.latest <= 16,
+            "model_version_policy.latest", "in [1, 16]"),
+      Range(c.model_version_policy.specific.size() <= 16, "model_version_policy.specific",
+            "at most 16 versions"),
+      Range(!c.model_repository.empty() || c.model_version_policy.latest == 1,
+            "model_version_policy.latest", "1 without model_repository"),
       Range(p.min_history_states >= 1, "forecast_policy.min_history_states", ">= 1"),
       Range(p.max_state_age_ms >= 0, "forecast_policy.max_state_age_ms", ">= 0"),
       Range(std::isfinite(p.stationary_max_displacement) && p.stationary_max_displacement >= 0,
@@ -296,6 +341,15 @@ absl::Status ValidateConfig(const ServerConfig& c) {
   };
   for (const absl::Status& s : checks) {
     if (!s.ok()) return s;
+  }
+  for (int64_t v : c.model_version_policy.specific) {
+    if (v < 1) return Range(false, "model_version_policy.specific", "versions >= 1");
+  }
+  for (const auto& [label, version] : c.model_labels) {
+    if (!IsValidModelLabel(label)) {
+      return Range(false, "model_labels", "labels of 1 to 64 characters of [a-z0-9_-]");
+    }
+    if (version < 1) return Range(false, ("model_labels." + label).c_str(), "a version >= 1");
   }
   return absl::OkStatus();
 }
@@ -398,6 +452,8 @@ v1::ServerLimits ToProto(const ServerLimits& l) {
   out.set_max_query_radius(l.max_query_radius);
   out.set_max_list_page_size(l.max_list_page_size);
   out.set_max_distance_from_map(l.max_distance_from_map);
+  out.set_max_batch_items(l.max_batch_items);
+  out.set_max_batch_actors(l.max_batch_actors);
   return out;
 }
 
@@ -416,6 +472,15 @@ v1::ForecastPolicy ToProto(const ForecastPolicy& p) {
   out.set_max_lane_distance(p.max_lane_distance);
   out.set_min_lane_roi_segments(p.min_lane_roi_segments);
   return out;
+}
+
+bool IsValidModelLabel(std::string_view label) {
+  if (label.empty() || label.size() > 64) return false;
+  for (char ch : label) {
+    const bool ok = (ch >= 'a' && ch <= 'z') || (ch >= '0' && ch <= '9') || ch == '_' || ch == '-';
+    if (!ok) return false;
+  }
+  return true;
 }
 
 }  // namespace lanercnn::server

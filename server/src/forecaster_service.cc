@@ -1,10 +1,14 @@
+#include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <deque>
 #include <memory>
+#include <vector>
 
 #include "absl/strings/str_format.h"
 #include "lanercnn/server/grpc_status.h"
 #include "lanercnn/server/services.h"
+#include "lanercnn/server/validation.h"
 
 namespace lanercnn::server {
 namespace {
@@ -96,6 +100,170 @@ void ForecasterService::ServePredict(grpc::CallbackServerContext* context, Predi
   if (!queued) {
     core_.in_flight.fetch_sub(1);
     FinishUnary(core_, call, "Predict", received, QueueFull(core_.predict_pool().queued()),
+                base);
+  }
+}
+
+namespace {
+
+// One PredictBatch call in flight. Items run one per pool job: a job runs
+// the next unclaimed item and then queues another job for the rest, so a
+// batch uses every free worker but takes turns with other callers instead
+// of holding workers until it is done. At most `workers` jobs of a batch
+// exist at once, so a batch never fills the queue by itself. The last item
+// to finish finishes the call.
+struct BatchRun {
+  ServerCore* core = nullptr;
+  grpc::CallbackServerContext* context = nullptr;
+  TypedUnaryCall<v1::PredictBatchRequest, v1::PredictBatchResponse>* call = nullptr;
+  Clock::time_point received;
+  std::vector<int> pending;       // Indices of the valid items, in order.
+  std::vector<PredictContext> contexts;  // Per item (valid ones only used).
+  std::atomic<size_t> next{0};    // Next index into `pending` to claim.
+  std::atomic<size_t> remaining{0};  // Valid items not finished yet.
+  std::atomic<int> ok_items{0};
+  int invalid_items = 0;
+};
+
+void FinishBatch(BatchRun& run) {
+  LogFields f;
+  f.Add("items", run.call->request.requests_size())
+      .Add("ok_items", run.ok_items.load())
+      .Add("invalid_items", run.invalid_items);
+  FinishUnary(*run.core, run.call, "PredictBatch", run.received, RpcError{}, f);
+}
+
+void SetItemError(v1::PredictBatchItem& item, const RpcError& e) {
+  *item.mutable_status() = e.ToRpcStatus();
+  item.clear_response();
+}
+
+// Runs one claimed item, then hands the rest of the batch to a new job (or
+// runs it here when the queue is full: the batch was admitted, so its items
+// are answered rather than refused half-way).
+void RunBatchItems(std::shared_ptr<BatchRun> run) {
+  while (true) {
+    const size_t k = run->next.fetch_add(1);
+    if (k >= run->pending.size()) return;
+    const int i = run->pending[k];
+    const v1::PredictRequest& request = run->call->request.requests(i);
+    v1::PredictBatchItem& item = *run->call->response.mutable_items(i);
+    const PredictContext& ctx = run->contexts[static_cast<size_t>(i)];
+    PredictTrace trace;
+    v1::PredictResponse response;
+    const RpcError e = run->core->predictor().Run(request, ctx, response, trace);
+    if (e.ok()) {
+      const v1::StageTimings& t = response.timings();
+      run->core->stats().RecordStages(t.queue_us(), t.region_load_us(), t.lane_roi_us(),
+                                      t.features_us(), t.network_us(), t.decode_us());
+      *item.mutable_response() = std::move(response);
+      item.mutable_status()->set_code(0);
+      run->ok_items.fetch_add(1);
+    } else {
+      SetItemError(item, e);
+    }
+    run->core->in_flight.fetch_sub(1);
+    const double seconds = std::chrono::duration<double>(Clock::now() - ctx.received).count();
+    run->core->stats().Method("PredictBatchItem").Record(static_cast<int>(e.code), seconds);
+    LogEvent(e.ok() ? LogLevel::kInfo : LogLevel::kWarn, "batch_item",
+             PredictFields(ctx.request_id, request, e.ok() ? &item.response() : nullptr, trace)
+                 .Add("index", i)
+                 .Add("code", StatusCodeName(static_cast<int>(e.code))));
+    if (run->remaining.fetch_sub(1) == 1) {
+      FinishBatch(*run);
+      return;
+    }
+    if (run->next.load() >= run->pending.size()) return;
+    // Take turns: the rest goes to the back of the queue.
+    if (run->core->predict_pool().TrySubmit([run] { RunBatchItems(run); },
+                                            run->contexts[static_cast<size_t>(i)].deadline)) {
+      return;
+    }
+  }
+}
+
+}  // namespace
+
+grpc::ServerUnaryReactor* ForecasterService::PredictBatch(grpc::CallbackServerContext* context,
+                                                          const grpc::ByteBuffer* request,
+                                                          grpc::ByteBuffer* response) {
+  return StartUnary<v1::PredictBatchRequest, v1::PredictBatchResponse>(
+      core_, "PredictBatch", request, response,
+      [this, context](BatchCall* call, Clock::time_point received) {
+        ServePredictBatch(context, call, received);
+      });
+}
+
+void ForecasterService::ServePredictBatch(grpc::CallbackServerContext* context, BatchCall* call,
+                                          Clock::time_point received) {
+  const v1::PredictBatchRequest& batch = call->request;
+  LogFields base;
+  base.Add("items", batch.requests_size());
+  if (RpcError e = core_.CheckAccepting(); !e.ok()) {
+    FinishUnary(core_, call, "PredictBatch", received, e, base);
+    return;
+  }
+  if (RpcError e = ValidateBatchLimits(batch, core_.config().limits); !e.ok()) {
+    FinishUnary(core_, call, "PredictBatch", received, e, base);
+    return;
+  }
+  auto run = std::make_shared<BatchRun>();
+  run->core = &core_;
+  run->context = context;
+  run->call = call;
+  run->received = received;
+  run->contexts.resize(static_cast<size_t>(batch.requests_size()));
+  const SteadyTime rpc_deadline = SteadyDeadline(context->deadline());
+  // Every item exists before any worker writes one: workers then fill
+  // distinct, already allocated elements.
+  for (int i = 0; i < batch.requests_size(); ++i) call->response.add_items();
+  for (int i = 0; i < batch.requests_size(); ++i) {
+    const v1::PredictRequest& request = batch.requests(i);
+    v1::PredictBatchItem& item = *call->response.mutable_items(i);
+    const std::string request_id =
+        request.request_id().empty() ? GenerateRequestId() : request.request_id();
+    item.set_request_id(request_id);
+    const Clock::time_point started = Clock::now();
+    RpcError invalid = core_.predictor().Validate(request);
+    if (!invalid.ok()) {
+      SetItemError(item, invalid);
+      ++run->invalid_items;
+      core_.stats().Method("PredictBatchItem").Record(static_cast<int>(invalid.code), 0.0);
+      LogEvent(LogLevel::kWarn, "batch_item",
+               PredictFields(request_id, request, nullptr, PredictTrace{"validation"})
+                   .Add("index", i)
+                   .Add("code", StatusCodeName(static_cast<int>(invalid.code)))
+                   .Add("error", invalid.message));
+      continue;
+    }
+    PredictContext& ctx = run->contexts[static_cast<size_t>(i)];
+    ctx.received = received;
+    ctx.enqueued = Clock::now();
+    ctx.deadline = Predictor::Deadline(request, received, rpc_deadline);
+    ctx.cancelled = [context] { return context->IsCancelled(); };
+    ctx.cancelled_error = [this] { return core_.CancelledError(); };
+    ctx.validation_us = std::chrono::duration_cast<std::chrono::microseconds>(
+                            Clock::now() - started).count();
+    ctx.request_id = request_id;
+    run->pending.push_back(i);
+  }
+  if (run->pending.empty()) {
+    FinishBatch(*run);
+    return;
+  }
+  run->remaining.store(run->pending.size());
+  core_.in_flight.fetch_add(static_cast<int>(run->pending.size()));
+  const size_t jobs =
+      std::min(run->pending.size(), static_cast<size_t>(std::max(1, core_.predict_pool().threads())));
+  size_t queued = 0;
+  for (size_t j = 0; j < jobs; ++j) {
+    if (!core_.predict_pool().TrySubmit([run] { RunBatchItems(run); }, rpc_deadline)) break;
+    ++queued;
+  }
+  if (queued == 0) {
+    // Nothing of the batch runs: refuse it whole, as a Predict would be.
+    core_.in_flight.fetch_sub(static_cast<int>(run->pending.size()));
+    FinishUnary(core_, call, "PredictBatch", received, QueueFull(core_.predict_pool().queued()),
                 base);
   }
 }

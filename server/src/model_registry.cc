@@ -1,5 +1,6 @@
 #include "lanercnn/server/model_registry.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -7,9 +8,12 @@
 #include <sstream>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "google/protobuf/util/time_util.h"
 #include "lanercnn/mapdb/map_store.h"
+#include "lanercnn/model/safetensors.h"
+#include <nlohmann/json.hpp>
 
 namespace lanercnn::server {
 namespace {
@@ -127,32 +131,39 @@ v1::ModelInfo DescribeModel(const model::Engine& engine, int64_t version,
   return info;
 }
 
-ModelRegistry::ModelRegistry(Options options) : options_(std::move(options)) {}
+ModelPtr ModelSet::Default() const {
+  const auto it = versions.find(default_version);
+  return it == versions.end() ? nullptr : it->second;
+}
 
-absl::StatusOr<std::pair<int64_t, std::string>> ModelRegistry::Resolve(
-    std::optional<int64_t> version) const {
-  if (options_.repository.empty()) {
-    if (version && *version != 1) {
-      return absl::NotFoundError(absl::StrFormat(
-          "model version %d not found: this server serves the single weights file %s as "
-          "version 1 (configure model_repository for numbered versions)",
-          *version, options_.weights));
-    }
-    if (!fs::exists(options_.weights)) {
-      return absl::NotFoundError(absl::StrFormat(
-          "weights file %s does not exist (train a model with lanercnn-train, see docs/model.md, "
-          "or pass --weights PATH)",
-          options_.weights));
-    }
-    return std::make_pair(int64_t{1}, options_.weights);
+std::vector<std::string> ModelSet::LabelsOf(int64_t version) const {
+  std::vector<std::string> out;
+  for (const auto& [label, v] : labels) {
+    if (v == version) out.push_back(label);
   }
+  return out;
+}
+
+std::map<std::string, double> ParseValMetrics(const std::string& json) {
+  std::map<std::string, double> out;
+  const auto j = nlohmann::json::parse(json, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded() || !j.is_object()) return out;
+  for (const auto& [key, value] : j.items()) {
+    if (value.is_number()) {
+      out[key] = value.get<double>();
+    } else if (value.is_object()) {
+      for (const auto& [inner, v] : value.items()) {
+        if (v.is_number()) out[key + "." + inner] = v.get<double>();
+      }
+    }
+  }
+  return out;
+}
+
+std::vector<int64_t> ListRepositoryVersions(const std::string& repository) {
+  std::vector<int64_t> out;
   std::error_code ec;
-  if (!fs::is_directory(options_.repository, ec)) {
-    return absl::NotFoundError(
-        absl::StrFormat("model repository %s is not a directory", options_.repository));
-  }
-  int64_t best = -1;
-  for (const auto& entry : fs::directory_iterator(options_.repository, ec)) {
+  for (const auto& entry : fs::directory_iterator(repository, ec)) {
     if (!entry.is_directory()) continue;
     const std::string name = entry.path().filename().string();
     if (name.empty() || name.size() > 18 ||
@@ -160,16 +171,101 @@ absl::StatusOr<std::pair<int64_t, std::string>> ModelRegistry::Resolve(
       continue;
     }
     const int64_t v = std::stoll(name);
-    if (v < 1) continue;
-    if (version ? v == *version : v > best) best = v;
+    if (v >= 1) out.push_back(v);
   }
-  if (best < 0) {
-    return absl::NotFoundError(
-        version ? absl::StrFormat("model version %d not found in %s", *version, options_.repository)
-                : absl::StrFormat("model repository %s holds no version directory",
-                                  options_.repository));
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+absl::StatusOr<std::vector<int64_t>> SelectVersions(const ModelVersionPolicy& policy,
+                                                    const std::vector<int64_t>& present,
+                                                    std::optional<int64_t> upto) {
+  auto has = [&present](int64_t v) {
+    return std::binary_search(present.begin(), present.end(), v);
+  };
+  if (upto && !has(*upto)) {
+    return absl::NotFoundError(absl::StrFormat("model version %d not found", *upto));
   }
-  const fs::path dir = fs::path(options_.repository) / std::to_string(best);
+  if (!policy.specific.empty()) {
+    std::vector<int64_t> out = policy.specific;
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+    if (upto && !std::binary_search(out.begin(), out.end(), *upto)) {
+      return absl::NotFoundError(absl::StrFormat(
+          "model version %d is not one of the versions the specific policy serves", *upto));
+    }
+    for (int64_t v : out) {
+      if (!has(v)) {
+        return absl::NotFoundError(absl::StrFormat(
+            "model version %d (model_version_policy.specific) not found", v));
+      }
+    }
+    return out;
+  }
+  std::vector<int64_t> out;
+  for (auto it = present.rbegin(); it != present.rend(); ++it) {
+    if (upto && *it > *upto) continue;
+    out.push_back(*it);
+    if (static_cast<int>(out.size()) == policy.latest) break;
+  }
+  if (out.empty()) return absl::NotFoundError("no model version directory");
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+ModelRegistry::ModelRegistry(Options options) : options_(std::move(options)) {}
+
+ModelPtr ModelRegistry::Current() const {
+  const ModelSetPtr set = current_.load();
+  return set ? set->Default() : nullptr;
+}
+
+RpcError ModelRegistry::Select(int64_t version, const std::string& label, ModelPtr& out) const {
+  const ModelSetPtr set = current_.load();
+  if (!set) return Unavailable(v1::ERROR_REASON_WARMING_UP, "no model loaded yet", 1.0);
+  int64_t want = set->default_version;
+  bool found = true;
+  if (!label.empty()) {
+    const auto it = set->labels.find(label);
+    found = it != set->labels.end();
+    if (found) want = it->second;
+  } else if (version != 0) {
+    want = version;
+  }
+  const auto it = set->versions.find(want);
+  if (found && it != set->versions.end()) {
+    out = it->second;
+    return RpcError{};
+  }
+  std::string served, labels;
+  for (const auto& [v, m] : set->versions) {
+    absl::StrAppend(&served, served.empty() ? "" : ",", v);
+  }
+  for (const auto& [l, v] : set->labels) {
+    absl::StrAppend(&labels, labels.empty() ? "" : ",", l, "=", v);
+  }
+  RpcError e;
+  e.code = absl::StatusCode::kFailedPrecondition;
+  e.reason = v1::ERROR_REASON_MODEL_VERSION_UNAVAILABLE;
+  e.message = !label.empty()
+                  ? absl::StrFormat("model label '%s' is not served by this server (labels: %s)",
+                                    label, labels.empty() ? "none" : labels)
+                  : absl::StrFormat(
+                        "model version %d is not served by this server (it serves versions %s)",
+                        version, served);
+  if (!label.empty()) {
+    e.metadata["requested_label"] = label;
+  } else {
+    e.metadata["requested_version"] = std::to_string(version);
+  }
+  e.metadata["served_versions"] = served;
+  e.metadata["labels"] = labels;
+  return e;
+}
+
+absl::StatusOr<std::string> ModelRegistry::WeightsOf(int64_t version) const {
+  const fs::path dir = fs::path(options_.repository) / std::to_string(version);
+  std::error_code ec;
   std::vector<fs::path> files;
   for (const auto& entry : fs::directory_iterator(dir, ec)) {
     if (entry.is_regular_file() && entry.path().extension() == ".safetensors") {
@@ -181,7 +277,57 @@ absl::StatusOr<std::pair<int64_t, std::string>> ModelRegistry::Resolve(
     return absl::NotFoundError(
         absl::StrFormat("model version directory %s holds no *.safetensors file", dir.string()));
   }
-  return std::make_pair(best, files.front().string());
+  return files.front().string();
+}
+
+absl::StatusOr<std::vector<std::pair<int64_t, std::string>>> ModelRegistry::Resolve(
+    std::optional<int64_t> version) const {
+  std::vector<std::pair<int64_t, std::string>> out;
+  if (options_.repository.empty()) {
+    if (version && *version != 1) {
+      return absl::NotFoundError(absl::StrFormat(
+          "model version %d not found: this server serves the single weights file %s as "
+          "version 1 (configure model_repository for numbered versions)",
+          *version, options_.weights));
+    }
+    for (int64_t v : options_.policy.specific) {
+      if (v != 1) {
+        return absl::NotFoundError(absl::StrFormat(
+            "model version %d (model_version_policy.specific) not found: a single weights file "
+            "is version 1 (configure model_repository for numbered versions)",
+            v));
+      }
+    }
+    if (!fs::exists(options_.weights)) {
+      return absl::NotFoundError(absl::StrFormat(
+          "weights file %s does not exist (train a model with lanercnn-train, see docs/model.md, "
+          "or pass --weights PATH)",
+          options_.weights));
+    }
+    out.emplace_back(1, options_.weights);
+    return out;
+  }
+  std::error_code ec;
+  if (!fs::is_directory(options_.repository, ec)) {
+    return absl::NotFoundError(
+        absl::StrFormat("model repository %s is not a directory", options_.repository));
+  }
+  const std::vector<int64_t> present = ListRepositoryVersions(options_.repository);
+  if (present.empty()) {
+    return absl::NotFoundError(
+        absl::StrFormat("model repository %s holds no version directory", options_.repository));
+  }
+  auto versions = SelectVersions(options_.policy, present, version);
+  if (!versions.ok()) {
+    return absl::NotFoundError(
+        absl::StrFormat("%s in %s", versions.status().message(), options_.repository));
+  }
+  for (int64_t v : *versions) {
+    auto path = WeightsOf(v);
+    if (!path.ok()) return path.status();
+    out.emplace_back(v, *path);
+  }
+  return out;
 }
 
 absl::StatusOr<ModelPtr> ModelRegistry::LoadAndWarm(int64_t version, const std::string& path,
@@ -194,24 +340,76 @@ absl::StatusOr<ModelPtr> ModelRegistry::LoadAndWarm(int64_t version, const std::
     return absl::FailedPreconditionError(
         absl::StrFormat("cannot load weights %s: %s", path, engine.status().message()));
   }
-  if (load_s != nullptr) *load_s = SecondsSince(t);
+  if (load_s != nullptr) *load_s += SecondsSince(t);
   t = Clock::now();
   if (absl::Status s = Warmup(*engine); !s.ok()) {
     return absl::FailedPreconditionError(absl::StrFormat("%s: %s", path, s.message()));
   }
-  if (warm_s != nullptr) *warm_s = SecondsSince(t);
+  if (warm_s != nullptr) *warm_s += SecondsSince(t);
   auto loaded =
       std::make_shared<LoadedModel>(LoadedModel{*std::move(engine), v1::ModelInfo(), path});
   loaded->info = DescribeModel(loaded->engine, version, mapdb::Sha256Hex(*bytes));
+  // The model card: the trainer's validation metrics, when the file has them.
+  if (auto file = model::SafetensorsFile::Parse(*std::move(bytes), path); file.ok()) {
+    if (auto it = file->metadata().find("val_metrics"); it != file->metadata().end()) {
+      for (const auto& [k, v] : ParseValMetrics(it->second)) {
+        (*loaded->info.mutable_val_metrics())[k] = v;
+      }
+    }
+  }
   return ModelPtr(std::move(loaded));
+}
+
+absl::StatusOr<ModelSetPtr> ModelRegistry::LoadSet(
+    const std::vector<std::pair<int64_t, std::string>>& where, double* load_s, double* warm_s,
+    RpcError* error) const {
+  auto set = std::make_shared<ModelSet>();
+  for (const auto& [version, path] : where) {
+    auto model = LoadAndWarm(version, path, load_s, warm_s);
+    if (!model.ok()) {
+      if (error != nullptr) {
+        error->code = absl::StatusCode::kFailedPrecondition;
+        error->reason = v1::ERROR_REASON_MODEL_LOAD_FAILED;
+        error->message =
+            absl::StrFormat("%s; the previous model keeps serving", model.status().message());
+        error->metadata["version"] = std::to_string(version);
+        error->metadata["path"] = path;
+      }
+      return model.status();
+    }
+    set->versions[version] = *std::move(model);
+  }
+  set->labels = options_.labels;
+  for (const auto& [label, version] : set->labels) {
+    if (!set->versions.contains(version)) {
+      std::string served;
+      for (const auto& [v, m] : set->versions) absl::StrAppend(&served, served.empty() ? "" : ",", v);
+      const std::string message = absl::StrFormat(
+          "model label '%s' points at version %d, which the model_version_policy does not serve "
+          "(it serves %s)",
+          label, version, served);
+      if (error != nullptr) {
+        error->code = absl::StatusCode::kFailedPrecondition;
+        error->reason = v1::ERROR_REASON_MODEL_LOAD_FAILED;
+        error->message = message + "; the previous models keep serving";
+        error->metadata["label"] = label;
+        error->metadata["version"] = std::to_string(version);
+      }
+      return absl::FailedPreconditionError(message);
+    }
+  }
+  const auto stable = set->labels.find("stable");
+  set->default_version =
+      stable != set->labels.end() ? stable->second : set->versions.rbegin()->first;
+  return ModelSetPtr(std::move(set));
 }
 
 absl::Status ModelRegistry::LoadInitial() {
   auto where = Resolve(std::nullopt);
   if (!where.ok()) return where.status();
-  auto model = LoadAndWarm(where->first, where->second, nullptr, nullptr);
-  if (!model.ok()) return model.status();
-  current_.store(*std::move(model));
+  auto set = LoadSet(*where, nullptr, nullptr, nullptr);
+  if (!set.ok()) return set.status();
+  current_.store(*std::move(set));
   return absl::OkStatus();
 }
 
@@ -245,19 +443,14 @@ ModelRegistry::ReloadOutcome ModelRegistry::Reload(std::optional<int64_t> versio
     return finish(std::move(e));
   }
   double load_s = 0, warm_s = 0;
-  auto model = LoadAndWarm(where->first, where->second, &load_s, &warm_s);
-  if (!model.ok()) {
-    RpcError e;
-    e.code = absl::StatusCode::kFailedPrecondition;
-    e.reason = v1::ERROR_REASON_MODEL_LOAD_FAILED;
-    e.message = absl::StrFormat("%s; the previous model keeps serving", model.status().message());
-    e.metadata["version"] = std::to_string(where->first);
-    e.metadata["path"] = where->second;
-    return finish(std::move(e));
+  RpcError load_error;
+  auto set = LoadSet(*where, &load_s, &warm_s, &load_error);
+  if (!set.ok()) return finish(std::move(load_error));
+  ModelSetPtr previous = current_.exchange(*set);
+  if (previous && previous->Default()) {
+    *out.response.mutable_previous_model() = previous->Default()->info;
   }
-  ModelPtr previous = current_.exchange(*model);
-  if (previous) *out.response.mutable_previous_model() = previous->info;
-  *out.response.mutable_model() = (*model)->info;
+  *out.response.mutable_model() = (*set)->Default()->info;
   *out.response.mutable_load_duration() =
       google::protobuf::util::TimeUtil::NanosecondsToDuration(static_cast<int64_t>(load_s * 1e9));
   *out.response.mutable_warmup_duration() =

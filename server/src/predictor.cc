@@ -123,8 +123,12 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
 
   trace.stage = "queue";
   if (RpcError e = Check(ctx, "queue", "the request left the queue"); !e.ok()) return e;
-  const ModelPtr model = models_.Current();
-  if (!model) return Unavailable(v1::ERROR_REASON_WARMING_UP, "no model loaded yet", 1.0);
+  trace.stage = "model";
+  ModelPtr model;
+  if (RpcError e = models_.Select(request.model_version(), request.model_label(), model);
+      !e.ok()) {
+    return e;
+  }
   const model::ModelConfig& mc = model->engine.config();
 
   // Map.

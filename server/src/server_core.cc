@@ -22,7 +22,8 @@ std::string ServerVersion() {
 ServerCore::ServerCore(ServerConfig config)
     : config_(std::move(config)),
       plan_(PlanThreads(config_, UsableCores())),
-      models_(ModelRegistry::Options{config_.weights, config_.model_repository}),
+      models_(ModelRegistry::Options{config_.weights, config_.model_repository,
+                                     config_.model_version_policy, config_.model_labels}),
       auth_(config_.auth_token, config_.read_only),
       start_time_(google::protobuf::util::TimeUtil::GetCurrentTime()),
       start_steady_(std::chrono::steady_clock::now()) {

@@ -57,7 +57,8 @@ double MethodStats::Quantile(double q) const {
 
 Stats::Stats() {
   for (const char* m :
-       {"Predict", "PredictStream", "PredictStreamTick", "IngestMap", "ListMaps", "GetMap",
+       {"Predict", "PredictStream", "PredictStreamTick", "PredictBatch", "PredictBatchItem",
+        "IngestMap", "ListMaps", "GetMap",
         "DeleteMap", "QueryLanes", "ReloadModel", "GetServerStatus", "Other"}) {
     methods_[m] = std::make_unique<MethodStats>();
   }

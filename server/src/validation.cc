@@ -33,6 +33,23 @@ std::string ActorLabel(const v1::Actor& actor, int index) {
   return absl::StrFormat("actor #%d", index);
 }
 
+RpcError ValidateBatchLimits(const v1::PredictBatchRequest& batch, const ServerLimits& limits) {
+  if (batch.requests_size() > limits.max_batch_items) {
+    return LimitExceeded("max_batch_items", limits.max_batch_items, batch.requests_size(),
+                         "requests",
+                         absl::StrFormat("%d requests, at most %d allowed", batch.requests_size(),
+                                         limits.max_batch_items));
+  }
+  int64_t actors = 0;
+  for (const v1::PredictRequest& r : batch.requests()) actors += r.actors_size();
+  if (actors > limits.max_batch_actors) {
+    return LimitExceeded("max_batch_actors", limits.max_batch_actors, actors, "requests",
+                         absl::StrFormat("%d actors over all requests, at most %d allowed",
+                                         actors, limits.max_batch_actors));
+  }
+  return RpcError{};
+}
+
 RpcError ValidatePredictRequest(const v1::PredictRequest& r, const ServerLimits& limits,
                                 int max_modes) {
   // Limits first: they bound the work the other checks do.
@@ -70,6 +87,17 @@ RpcError ValidatePredictRequest(const v1::PredictRequest& r, const ServerLimits&
     add("request_id", "must be at most 128 printable ASCII characters");
   }
   if (r.has_timeout_ms() && r.timeout_ms() < 1) add("timeout_ms", "must be >= 1 when set");
+  if (r.model_version() < 0) {
+    add("model_version", absl::StrFormat("must be >= 0 (0: the default model), got %d",
+                                         r.model_version()));
+  }
+  if (!r.model_label().empty()) {
+    if (!IsValidModelLabel(r.model_label())) {
+      add("model_label", "must be at most 64 characters of [a-z0-9_-]");
+    } else if (r.model_version() != 0) {
+      add("model_label", "set model_version or model_label, not both");
+    }
+  }
 
   // Reference time: the request's, else the latest state.
   bool any_state = false;

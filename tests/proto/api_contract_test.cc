@@ -476,6 +476,7 @@ TEST(ApiServices, MethodsExistWithTheirStreamingKinds) {
   const MethodSpec specs[] = {
       {"Forecaster", "Predict", Kind::kUnary, "PredictRequest", "PredictResponse"},
       {"Forecaster", "PredictStream", Kind::kBidi, "PredictRequest", "PredictStreamResponse"},
+      {"Forecaster", "PredictBatch", Kind::kUnary, "PredictBatchRequest", "PredictBatchResponse"},
       {"MapService", "IngestMap", Kind::kClientStreaming, "IngestMapRequest",
        "IngestMapResponse"},
       {"MapService", "ListMaps", Kind::kUnary, "ListMapsRequest", "ListMapsResponse"},
@@ -504,7 +505,7 @@ TEST(ApiServices, MethodsExistWithTheirStreamingKinds) {
     methods_per_service[svc_name] = svc->method_count();
   }
   // No method exists that this table does not pin down.
-  EXPECT_EQ(methods_per_service["lanercnn.v1.Forecaster"], 2);
+  EXPECT_EQ(methods_per_service["lanercnn.v1.Forecaster"], 3);
   EXPECT_EQ(methods_per_service["lanercnn.v1.MapService"], 5);
   EXPECT_EQ(methods_per_service["lanercnn.v1.Admin"], 2);
 }

@@ -192,5 +192,37 @@ TEST(Config, TheCgroupCpuQuotaBoundsTheCores) {
   EXPECT_EQ(UsableCores((dir / "none").string()), machine);
 }
 
+TEST(Config, ModelVersionPolicyLabelsAndBatchLimits) {
+  ServerConfig c;
+  ASSERT_TRUE(ParseConfigJson(R"({"model_repository": "/m",
+                                  "model_version_policy": {"latest": 2},
+                                  "model_labels": {"stable": 3, "canary": 4},
+                                  "limits": {"max_batch_items": 16, "max_batch_actors": 99}})",
+                              c)
+                  .ok());
+  EXPECT_EQ(c.model_version_policy.latest, 2);
+  EXPECT_EQ(c.model_labels.at("stable"), 3);
+  EXPECT_EQ(c.model_labels.at("canary"), 4);
+  EXPECT_EQ(c.limits.max_batch_items, 16);
+  EXPECT_EQ(ToProto(c.limits).max_batch_actors(), 99);
+  EXPECT_TRUE(ValidateConfig(c).ok());
+  ASSERT_TRUE(ParseConfigJson(R"({"model_version_policy": {"specific": [1, 3]}})", c).ok());
+  EXPECT_EQ(c.model_version_policy.specific, std::vector<int64_t>({1, 3}));
+  EXPECT_NE(ParseConfigJson(R"({"model_version_policy": {"newest": 2}})", c).message().find(
+                "model_version_policy.newest"),
+            std::string::npos);
+  EXPECT_NE(ParseConfigJson(R"({"model_labels": {"stable": "3"}})", c).message().find(
+                "model_labels.stable"),
+            std::string::npos);
+
+  ServerConfig d;
+  EXPECT_EQ(d.limits.max_batch_items, 256);
+  d.model_labels = {{"Stable!", 1}};
+  EXPECT_NE(ValidateConfig(d).message().find("model_labels"), std::string::npos);
+  d.model_labels.clear();
+  d.model_version_policy.latest = 2;  // Needs a repository.
+  EXPECT_NE(ValidateConfig(d).message().find("model_version_policy.latest"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace lanercnn::server

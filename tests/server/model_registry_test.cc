@@ -1,11 +1,14 @@
 // ModelRegistry: a missing file is explained, a weights file is version 1,
 // a repository serves its highest version, reload swaps, failures keep the
-// old model, concurrent reloads are refused.
+// old model, concurrent reloads are refused; the version policy (latest N,
+// specific), labels and the default model, pinned selection and its errors,
+// reload keeping the policy, and the model card's val_metrics.
 #include "lanercnn/server/model_registry.h"
 
 #include <filesystem>
 #include <fstream>
 
+#include "absl/strings/str_format.h"
 #include "server/server_test_support.h"
 
 namespace lanercnn::server {
@@ -13,8 +16,15 @@ namespace {
 
 namespace fs = std::filesystem;
 
+ModelRegistry::Options Opts(std::string weights, std::string repository) {
+  ModelRegistry::Options o;
+  o.weights = std::move(weights);
+  o.repository = std::move(repository);
+  return o;
+}
+
 TEST(ModelRegistry, AMissingWeightsFileSaysWhatToDo) {
-  ModelRegistry r({"/nonexistent/w.safetensors", ""});
+  ModelRegistry r(Opts("/nonexistent/w.safetensors", ""));
   const absl::Status s = r.LoadInitial();
   EXPECT_TRUE(absl::IsNotFound(s));
   EXPECT_NE(s.message().find("/nonexistent/w.safetensors"), std::string::npos);
@@ -26,7 +36,7 @@ TEST(ModelRegistry, AWeightsFileIsVersionOne) {
   const auto dir = testing::MakeTempDir("registry_file");
   const std::string path = (dir / "w.safetensors").string();
   testing::WriteWeights(path);
-  ModelRegistry r({path, ""});
+  ModelRegistry r(Opts(path, ""));
   ASSERT_TRUE(r.LoadInitial().ok());
   const ModelPtr m = r.Current();
   ASSERT_NE(m, nullptr);
@@ -56,7 +66,7 @@ TEST(ModelRegistry, ARepositoryServesItsHighestVersionAndSurvivesBadOnes) {
     testing::WriteWeights((dir / std::to_string(v) / "model.safetensors").string(), v);
   }
   fs::create_directories(dir / "notes");  // Not a version.
-  ModelRegistry r({"", dir.string()});
+  ModelRegistry r(Opts("", dir.string()));
   ASSERT_TRUE(r.LoadInitial().ok());
   EXPECT_EQ(r.Current()->info.version(), 2);
   auto back = r.Reload(1);
@@ -84,6 +94,131 @@ TEST(ModelRegistry, ARepositoryServesItsHighestVersionAndSurvivesBadOnes) {
 TEST(ModelRegistry, WarmupRunsOnRandomWeights) {
   const model::Engine engine(model::NetworkWeights::Random(model::ModelConfig{}, 3));
   EXPECT_TRUE(Warmup(engine).ok());
+}
+
+TEST(ModelVersionPolicy, SelectsLatestNOrSpecificVersions) {
+  const std::vector<int64_t> present = {1, 2, 3, 5};
+  ModelVersionPolicy latest1;
+  EXPECT_EQ(*SelectVersions(latest1, present, std::nullopt), std::vector<int64_t>({5}));
+  EXPECT_EQ(*SelectVersions(latest1, present, 2), std::vector<int64_t>({2}));
+  ModelVersionPolicy latest2{.latest = 2, .specific = {}};
+  EXPECT_EQ(*SelectVersions(latest2, present, std::nullopt), std::vector<int64_t>({3, 5}));
+  EXPECT_EQ(*SelectVersions(latest2, present, 3), std::vector<int64_t>({2, 3}));
+  EXPECT_EQ(*SelectVersions(latest2, present, 1), std::vector<int64_t>({1}));
+  ModelVersionPolicy latest9{.latest = 9, .specific = {}};
+  EXPECT_EQ(*SelectVersions(latest9, present, std::nullopt), present);
+  EXPECT_TRUE(absl::IsNotFound(SelectVersions(latest2, present, 4).status()));
+  EXPECT_TRUE(absl::IsNotFound(SelectVersions(latest1, {}, std::nullopt).status()));
+
+  ModelVersionPolicy specific{.latest = 1, .specific = {3, 1, 3}};
+  EXPECT_EQ(*SelectVersions(specific, present, std::nullopt), std::vector<int64_t>({1, 3}));
+  EXPECT_EQ(*SelectVersions(specific, present, 3), std::vector<int64_t>({1, 3}));
+  const auto not_listed = SelectVersions(specific, present, 2);
+  EXPECT_TRUE(absl::IsNotFound(not_listed.status()));
+  EXPECT_NE(not_listed.status().message().find("specific"), std::string::npos);
+  ModelVersionPolicy missing{.latest = 1, .specific = {4}};
+  EXPECT_TRUE(absl::IsNotFound(SelectVersions(missing, present, std::nullopt).status()));
+}
+
+TEST(ModelVersionPolicy, ValMetricsAreTheNumericEntries) {
+  const auto m = ParseValMetrics(R"({"min_ade": 1.5, "miss_rate": 0.25, "windows": 100,
+                                     "by_type": {"vehicle": 1.25, "name": "x"}, "note": "hi"})");
+  EXPECT_EQ(m.size(), 4u);
+  EXPECT_DOUBLE_EQ(m.at("min_ade"), 1.5);
+  EXPECT_DOUBLE_EQ(m.at("windows"), 100);
+  EXPECT_DOUBLE_EQ(m.at("by_type.vehicle"), 1.25);
+  EXPECT_TRUE(ParseValMetrics("not json").empty());
+  EXPECT_TRUE(ParseValMetrics("[1, 2]").empty());
+}
+
+// A repository with versions 1..n (seed = version) and val_metrics.
+fs::path MakeRepository(const std::string& name, int n) {
+  const auto dir = testing::MakeTempDir(name);
+  for (int v = 1; v <= n; ++v) {
+    fs::create_directories(dir / std::to_string(v));
+    testing::WriteWeights((dir / std::to_string(v) / "model.safetensors").string(), v,
+                          absl::StrFormat(R"({"min_ade": %d.5})", v));
+  }
+  return dir;
+}
+
+TEST(ModelRegistry, ServesSeveralVersionsWithLabelsAndADefault) {
+  const fs::path dir = MakeRepository("registry_side_by_side", 3);
+  ModelRegistry::Options o;
+  o.repository = dir.string();
+  o.policy.latest = 2;
+  o.labels = {{"stable", 2}, {"canary", 3}};
+  ModelRegistry r(o);
+  ASSERT_TRUE(r.LoadInitial().ok());
+  const ModelSetPtr set = r.Served();
+  ASSERT_NE(set, nullptr);
+  ASSERT_EQ(set->versions.size(), 2u);
+  EXPECT_TRUE(set->versions.contains(2));
+  EXPECT_TRUE(set->versions.contains(3));
+  // The default follows "stable", not the highest version.
+  EXPECT_EQ(set->default_version, 2);
+  EXPECT_EQ(r.Current()->info.version(), 2);
+  EXPECT_EQ(set->LabelsOf(3), std::vector<std::string>({"canary"}));
+  EXPECT_DOUBLE_EQ(set->versions.at(3)->info.val_metrics().at("min_ade"), 3.5);
+  // Two different engines.
+  EXPECT_NE(set->versions.at(2)->info.weights_sha256(), set->versions.at(3)->info.weights_sha256());
+
+  ModelPtr m;
+  ASSERT_TRUE(r.Select(0, "", m).ok());
+  EXPECT_EQ(m->info.version(), 2);
+  ASSERT_TRUE(r.Select(3, "", m).ok());
+  EXPECT_EQ(m->info.version(), 3);
+  ASSERT_TRUE(r.Select(0, "canary", m).ok());
+  EXPECT_EQ(m->info.version(), 3);
+  const RpcError v1_err = r.Select(1, "", m);
+  EXPECT_EQ(v1_err.code, absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(v1_err.reason, v1::ERROR_REASON_MODEL_VERSION_UNAVAILABLE);
+  EXPECT_EQ(v1_err.metadata.at("requested_version"), "1");
+  EXPECT_EQ(v1_err.metadata.at("served_versions"), "2,3");
+  EXPECT_EQ(v1_err.metadata.at("labels"), "canary=3,stable=2");
+  const RpcError label_err = r.Select(0, "beta", m);
+  EXPECT_EQ(label_err.reason, v1::ERROR_REASON_MODEL_VERSION_UNAVAILABLE);
+  EXPECT_EQ(label_err.metadata.at("requested_label"), "beta");
+
+  // Reload keeps the policy: a new version 4 makes the set {3, 4}, but
+  // "stable" = 2 would point at a version not served: refused, old set stays.
+  fs::create_directories(dir / "4");
+  testing::WriteWeights((dir / "4" / "model.safetensors").string(), 4);
+  auto refused = r.Reload(std::nullopt);
+  EXPECT_EQ(refused.error.code, absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(refused.error.reason, v1::ERROR_REASON_MODEL_LOAD_FAILED);
+  EXPECT_EQ(refused.error.metadata.at("label"), "stable");
+  EXPECT_EQ(r.Served(), set);
+  // Up to version 3 the labels still hold: the set is reloaded as {2, 3}.
+  auto again = r.Reload(3);
+  ASSERT_TRUE(again.error.ok()) << again.error.message;
+  EXPECT_EQ(again.response.model().version(), 2);
+  EXPECT_EQ(again.response.previous_model().version(), 2);
+  EXPECT_EQ(r.Served()->versions.size(), 2u);
+  EXPECT_NE(r.Served(), set);
+}
+
+TEST(ModelRegistry, WithoutLabelsTheHighestServedVersionIsTheDefault) {
+  const fs::path dir = MakeRepository("registry_specific", 3);
+  ModelRegistry::Options o;
+  o.repository = dir.string();
+  o.policy.specific = {1, 3};
+  ModelRegistry r(o);
+  ASSERT_TRUE(r.LoadInitial().ok());
+  EXPECT_EQ(r.Served()->versions.size(), 2u);
+  EXPECT_EQ(r.Current()->info.version(), 3);
+  EXPECT_EQ(r.Reload(2).error.code, absl::StatusCode::kNotFound);
+  auto ok = r.Reload(1);
+  ASSERT_TRUE(ok.error.ok()) << ok.error.message;
+  EXPECT_EQ(r.Served()->versions.size(), 2u);  // Still both listed versions.
+
+  // A label on a version the policy does not serve fails the start.
+  ModelRegistry::Options bad = o;
+  bad.labels = {{"stable", 2}};
+  ModelRegistry b(bad);
+  const absl::Status s = b.LoadInitial();
+  EXPECT_EQ(s.code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(s.message().find("'stable'"), std::string::npos);
 }
 
 }  // namespace

@@ -28,7 +28,9 @@ class PredictorTest : public ::testing::Test {
     testing::WriteWeights(config_.weights);
     catalog_ = std::make_unique<MapCatalog>(*store_, 0.0);
     regions_ = std::make_unique<RegionCache>(*store_, 64 << 20, 50.0);
-    models_ = std::make_unique<ModelRegistry>(ModelRegistry::Options{config_.weights, ""});
+    ModelRegistry::Options model_options;
+    model_options.weights = config_.weights;
+    models_ = std::make_unique<ModelRegistry>(model_options);
     ASSERT_TRUE(models_->LoadInitial().ok());
     predictor_ = std::make_unique<Predictor>(config_, *catalog_, *regions_, *models_);
   }

@@ -17,10 +17,14 @@
 
 namespace lanercnn::testing {
 
-inline void WriteWeights(const std::string& path, uint32_t seed = 7) {
+// Random weights; `val_metrics_json`, when set, is stored as the trainer's
+// "val_metrics" metadata (the model card).
+inline void WriteWeights(const std::string& path, uint32_t seed = 7,
+                         const std::string& val_metrics_json = "") {
   model::NetworkWeights w = model::NetworkWeights::Random(model::ModelConfig{}, seed);
   model::SafetensorsWriter writer;
   ASSERT_TRUE(w.AddTo(writer).ok());
+  if (!val_metrics_json.empty()) writer.SetMetadata("val_metrics", val_metrics_json);
   ASSERT_TRUE(writer.Write(path).ok());
 }
 

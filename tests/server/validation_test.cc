@@ -192,5 +192,46 @@ TEST(Validation, TargetIdsAreBoundedAndNotEchoed) {
   EXPECT_LT(e.violations[0].description.size(), 200u);
 }
 
+TEST(Validation, BatchLimitsBoundItemsAndActorsOverAllItems) {
+  v1::PredictBatchRequest batch;
+  for (int i = 0; i < 3; ++i) *batch.add_requests() = Good();
+  const int actors = 3 * Good().actors_size();
+  ServerLimits limits;
+  EXPECT_TRUE(ValidateBatchLimits(batch, limits).ok());
+  EXPECT_TRUE(ValidateBatchLimits(v1::PredictBatchRequest(), limits).ok());
+
+  limits.max_batch_items = 2;
+  RpcError e = ValidateBatchLimits(batch, limits);
+  EXPECT_EQ(e.code, absl::StatusCode::kResourceExhausted);
+  EXPECT_EQ(e.reason, v1::ERROR_REASON_LIMIT_EXCEEDED);
+  EXPECT_EQ(e.quota_subject, "max_batch_items");
+  EXPECT_TRUE(HasViolation(e, "requests", "3 requests, at most 2"));
+
+  limits = ServerLimits{};
+  limits.max_batch_actors = actors - 1;
+  e = ValidateBatchLimits(batch, limits);
+  EXPECT_EQ(e.code, absl::StatusCode::kResourceExhausted);
+  EXPECT_EQ(e.quota_subject, "max_batch_actors");
+  EXPECT_EQ(e.metadata.at("value"), std::to_string(actors));
+  limits.max_batch_actors = actors;
+  EXPECT_TRUE(ValidateBatchLimits(batch, limits).ok());
+}
+
+TEST(Validation, ModelPinsAreChecked) {
+  v1::PredictRequest r = Good();
+  r.set_model_version(3);
+  EXPECT_TRUE(ValidatePredictRequest(r, ServerLimits{}, 6).ok());
+  r.set_model_version(-1);
+  EXPECT_TRUE(HasViolation(ValidatePredictRequest(r, ServerLimits{}, 6), "model_version"));
+  r.set_model_version(0);
+  r.set_model_label("canary");
+  EXPECT_TRUE(ValidatePredictRequest(r, ServerLimits{}, 6).ok());
+  r.set_model_label("Canary!");
+  EXPECT_TRUE(HasViolation(ValidatePredictRequest(r, ServerLimits{}, 6), "model_label"));
+  r.set_model_label("canary");
+  r.set_model_version(2);
+  EXPECT_TRUE(HasViolation(ValidatePredictRequest(r, ServerLimits{}, 6), "model_label", "not both"));
+}
+
 }  // namespace
 }  // namespace lanercnn::server

@@ -21,6 +21,7 @@ from lanercnn_client.results import (
     Prediction,
     SkippedActor,
     StreamResult,
+    BatchResult,
 )
 from lanercnn_client.scene import Actor, Scene, State
 
@@ -30,6 +31,6 @@ __all__ = [
     "Client", "Maps", "default_target", "map_id_from_path",
     "LanercnnError", "FieldViolation", "QuotaViolation", "ResourceInfo",
     "ActorForecast", "ForecastMethod", "IngestResult", "Lane", "MapInfo", "Prediction",
-    "SkippedActor", "StreamResult",
+    "SkippedActor", "StreamResult", "BatchResult",
     "Actor", "Scene", "State", "pb", "__version__",
 ]

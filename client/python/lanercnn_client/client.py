@@ -20,7 +20,8 @@ from lanercnn_client._proto import (
     pb,
 )
 from lanercnn_client.errors import LanercnnError
-from lanercnn_client.results import IngestResult, Lane, MapInfo, Prediction, StreamResult
+from lanercnn_client.results import (BatchResult, IngestResult, Lane, MapInfo, Prediction,
+                                     StreamResult)
 from lanercnn_client.scene import SceneLike, to_request
 
 T = TypeVar("T")
@@ -159,6 +160,22 @@ class Client:
             raise LanercnnError.from_rpc_error(e) from None
         finally:
             call.cancel()  # no-op once the stream ended with OK
+
+    def predict_batch(self, scenes: Iterable[SceneLike], *, num_modes: Optional[int] = None,
+                      timeout: Optional[float] = None) -> list[BatchResult]:
+        """Forecasts many scenes in one Forecaster.PredictBatch call.
+
+        Returns one :class:`BatchResult` per scene, in order; a scene that
+        failed (bad input, unknown map, model version not served...) has
+        ``error`` set and the others are answered. The server runs the items
+        on its free workers at once. ``timeout`` covers the whole batch.
+        Raises :class:`LanercnnError` when the call itself fails (over
+        ServerLimits.max_batch_items / max_batch_actors, queue full, draining).
+        """
+        request = pb.PredictBatchRequest()
+        request.requests.extend(self._prepare(s, num_modes, None) for s in scenes)
+        response = self._unary(self._forecaster.PredictBatch, request, timeout)
+        return [BatchResult.from_proto(i, item) for i, item in enumerate(response.items)]
 
     @staticmethod
     def _prepare(scene: SceneLike, num_modes: Optional[int],

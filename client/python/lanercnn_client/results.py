@@ -154,6 +154,36 @@ class StreamResult:
 
 
 @dataclass(frozen=True)
+class BatchResult:
+    """The answer to one request of a PredictBatch: either ``prediction`` or ``error`` is set.
+
+    ``index`` is the request's place in the batch.
+    """
+
+    index: int
+    request_id: str
+    prediction: Optional[Prediction]
+    error: Optional[LanercnnError]
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+    def result(self) -> Prediction:
+        """The prediction, or raises the item's error."""
+        if self.error is not None:
+            raise self.error
+        assert self.prediction is not None
+        return self.prediction
+
+    @classmethod
+    def from_proto(cls, index: int, item: Any) -> "BatchResult":
+        if item.HasField("status") and item.status.code != 0:
+            return cls(index, item.request_id, None, LanercnnError.from_status(item.status))
+        return cls(index, item.request_id, Prediction.from_proto(item.response), None)
+
+
+@dataclass(frozen=True)
 class MapInfo:
     """One stored map version. ``bounds`` is (min_x, min_y, max_x, max_y), metres."""
 

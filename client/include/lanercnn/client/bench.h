@@ -8,6 +8,12 @@
 // server's own view: p50 of its total time and of the engine's part
 // (LaneRoI + features + network + decode), and the mean of every stage, so
 // one run gives the serving overhead (client p50 / engine p50).
+//
+// With `batch` > 1 every call is one Forecaster.PredictBatch of `batch`
+// consecutive scenes: requests, QPS, codes, forecasts and stages then count
+// scenes (batch items), latencies are per call. `max_scenes` > 0 ends the run
+// once that many scenes were sent after the warm-up (or at `duration`,
+// whichever comes first), so single and batched runs can do the same work.
 #ifndef LANERCNN_CLIENT_BENCH_H_
 #define LANERCNN_CLIENT_BENCH_H_
 
@@ -25,13 +31,16 @@ struct BenchOptions {
   double duration_seconds = 10.0;
   double warmup_seconds = 1.0;  // Requests in this first period are not counted.
   bool channel_per_thread = false;
+  int batch = 1;           // Scenes per call; > 1: PredictBatch.
+  int64_t max_scenes = 0;  // Measured scenes to send; 0: until `duration`.
   std::vector<v1::PredictRequest> scenes;
 };
 
 struct BenchResult {
-  int64_t requests = 0;  // Counted (after warm-up), any outcome.
+  int64_t requests = 0;  // Scenes counted (after warm-up), any outcome.
+  int64_t calls = 0;     // RPCs counted (== requests unless batching).
   double seconds = 0.0;  // Measured period.
-  double qps = 0.0;
+  double qps = 0.0;      // Scenes per second.
   double p50_ms = 0, p90_ms = 0, p99_ms = 0, max_ms = 0, mean_ms = 0;
   std::map<std::string, int64_t> by_code;  // "OK", "RESOURCE_EXHAUSTED", ...
   int64_t forecasts = 0;                   // Actors forecast in OK responses.

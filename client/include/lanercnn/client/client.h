@@ -92,6 +92,9 @@ class Client {
   std::shared_ptr<grpc::Channel> channel() const { return channel_; }
 
   Result<v1::PredictResponse> Predict(const v1::PredictRequest& request);
+  // Sends every request in one PredictBatch call; items[i] answers
+  // requests[i], each with its own status (error: the call's own status).
+  Result<v1::PredictBatchResponse> PredictBatch(const std::vector<v1::PredictRequest>& requests);
   // Sends every request on one PredictStream, then half-closes; returns the
   // answers in order (error: the stream's own status).
   Result<std::vector<v1::PredictStreamResponse>> PredictStream(

@@ -10,6 +10,7 @@
 #define LANERCNN_SERVER_CONFIG_H_
 
 #include <cstdint>
+#include <map>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -37,6 +38,18 @@ struct ServerLimits {
   // A state farther than this outside the map's bounding box is
   // INVALID_ARGUMENT: the scene is on another map or in another frame.
   double max_distance_from_map = 1000.0;
+  // One PredictBatch: requests, and actors over all of them. The actor sum
+  // bounds a batch's work the way max_actors_per_request bounds a Predict's.
+  int max_batch_items = 256;
+  int max_batch_actors = 8192;
+};
+
+// Which repository versions are served side by side (TF Serving's
+// model_version_policy): the `latest` N versions, or exactly the `specific`
+// ones (when non-empty, `latest` is ignored). Default: the latest one.
+struct ModelVersionPolicy {
+  int latest = 1;
+  std::vector<int64_t> specific;
 };
 
 // An actor type forecast off the lane graph, and by which kinematic model.
@@ -79,6 +92,10 @@ struct ServerConfig {
   // Numbered version directories (1/, 2/, ...) each with one *.safetensors
   // file. When set it replaces `weights`: the highest version is loaded.
   std::string model_repository;
+  ModelVersionPolicy model_version_policy;
+  // Label -> served version (e.g. {"stable": 3, "canary": 4}); "stable", when
+  // present, is the default model.
+  std::map<std::string, int64_t> model_labels;
   int workers = 0;         // Predict worker threads; 0: one per core.
   int engine_threads = 0;  // OpenMP threads per request; 0: max(1, cores / workers).
   int map_workers = 2;     // Threads for MapService and Admin work.
@@ -144,6 +161,10 @@ absl::Status ParseActorType(std::string_view name, v1::ActorType& out);
 // The kinematic forecasters by name: "constant_velocity" or "ctrv" (also
 // "FORECAST_METHOD_CTRV"), any case.
 absl::Status ParseForecastMethod(std::string_view name, v1::ForecastMethod& out);
+
+// A model label (config model_labels, PredictRequest.model_label): 1 to 64
+// characters of [a-z0-9_-].
+bool IsValidModelLabel(std::string_view label);
 
 v1::ServerLimits ToProto(const ServerLimits& limits);
 v1::ForecastPolicy ToProto(const ForecastPolicy& policy);

@@ -7,9 +7,9 @@
 // message is INVALID_ARGUMENT with ERROR_REASON_MALFORMED_MESSAGE, counted and
 // logged like any other error, and an upload that carries one is abandoned.
 //
-// Reactor threads only validate and hand work to a pool: Predict and each
-// PredictStream tick go to the predict pool (bounded queue: RESOURCE_EXHAUSTED
-// when full), map work and model reloads to the map pool. Every call is
+// Reactor threads only validate and hand work to a pool: Predict, each
+// PredictStream tick and each PredictBatch item go to the predict pool
+// (bounded queue: RESOURCE_EXHAUSTED when full), map work and model reloads to the map pool. Every call is
 // counted in ServerCore::busy_calls until it finishes, so a drain can wait
 // for it, and recorded in Stats with its final code and latency.
 #ifndef LANERCNN_SERVER_SERVICES_H_
@@ -107,7 +107,8 @@ class TypedUnaryCall final : public UnaryCall {
 
 class ForecasterService final
     : public v1::Forecaster::WithRawCallbackMethod_Predict<
-          v1::Forecaster::WithRawCallbackMethod_PredictStream<v1::Forecaster::Service>> {
+          v1::Forecaster::WithRawCallbackMethod_PredictStream<
+              v1::Forecaster::WithRawCallbackMethod_PredictBatch<v1::Forecaster::Service>>> {
  public:
   explicit ForecasterService(ServerCore& core) : core_(core) {}
 
@@ -116,6 +117,9 @@ class ForecasterService final
                                     grpc::ByteBuffer* response) override;
   grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>* PredictStream(
       grpc::CallbackServerContext* context) override;
+  grpc::ServerUnaryReactor* PredictBatch(grpc::CallbackServerContext* context,
+                                         const grpc::ByteBuffer* request,
+                                         grpc::ByteBuffer* response) override;
 
   // Tells every open stream to finish after answering what it has read.
   void Drain();
@@ -128,6 +132,9 @@ class ForecasterService final
   using PredictCall = TypedUnaryCall<v1::PredictRequest, v1::PredictResponse>;
   void ServePredict(grpc::CallbackServerContext* context, PredictCall* call,
                     std::chrono::steady_clock::time_point received);
+  using BatchCall = TypedUnaryCall<v1::PredictBatchRequest, v1::PredictBatchResponse>;
+  void ServePredictBatch(grpc::CallbackServerContext* context, BatchCall* call,
+                         std::chrono::steady_clock::time_point received);
 
   ServerCore& core_;
   std::mutex streams_mutex_;

@@ -6,6 +6,9 @@
 // every violation (INVALID_ARGUMENT + BadRequest; field paths from the
 // request root, descriptions starting with the actor id). CheckMapDistance
 // adds the one rule that needs the map: no state far outside its bounds.
+// ValidateBatchLimits bounds a whole PredictBatch (item count and actors
+// over all items) before any item is looked at; each item is then checked
+// by ValidatePredictRequest like a single Predict.
 #ifndef LANERCNN_SERVER_VALIDATION_H_
 #define LANERCNN_SERVER_VALIDATION_H_
 
@@ -29,6 +32,10 @@ inline constexpr double kMaxActorRegionSideM = 1500.0;
 #include "lanercnn/v1/forecaster.pb.h"
 
 namespace lanercnn::server {
+
+// OK, or RESOURCE_EXHAUSTED naming max_batch_items or max_batch_actors (field
+// "requests").
+RpcError ValidateBatchLimits(const v1::PredictBatchRequest& batch, const ServerLimits& limits);
 
 // OK (code OK) or the error to return. `max_modes` is the model's largest K.
 RpcError ValidatePredictRequest(const v1::PredictRequest& request, const ServerLimits& limits,
