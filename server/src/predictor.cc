@@ -110,7 +110,9 @@ RpcError CheckActorRegions(const v1::PredictRequest& request, const SceneRequest
 RpcError Predictor::Validate(const v1::PredictRequest& request) const {
   const ModelPtr model = models_.Current();
   const int max_modes = model ? model->engine.config().num_modes : 6;
-  return ValidatePredictRequest(request, config_.limits, max_modes);
+  RpcError e = ValidatePredictRequest(request, config_.limits, max_modes);
+  if (!e.ok()) return e;
+  return ValidateRequestedActorTypes(request, config_.forecast_policy);
 }
 
 RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext& ctx,

@@ -190,6 +190,16 @@ SceneRequest BuildSceneRequest(const v1::PredictRequest& r, const ForecastPolicy
         std::find_if(policy.kinematic_forecasts.begin(), policy.kinematic_forecasts.end(),
                      [&](const KinematicForecast& f) { return f.type == a.type(); });
     const bool by_network = forecast_types.count(a.type()) > 0;
+    const bool type_requested =
+        r.forecast_actor_types().empty() ||
+        std::find(r.forecast_actor_types().begin(), r.forecast_actor_types().end(), a.type()) !=
+            r.forecast_actor_types().end();
+    if (!type_requested) {
+      skip(v1::FORECAST_SKIP_REASON_ACTOR_TYPE_NOT_FORECAST,
+           absl::StrFormat("%s is not in this request's forecast_actor_types",
+                           v1::ActorType_Name(a.type())));
+      continue;
+    }
     if (!by_network && kinematic == policy.kinematic_forecasts.end()) {
       skip(v1::FORECAST_SKIP_REASON_ACTOR_TYPE_NOT_FORECAST,
            absl::StrFormat("%s is not a forecast type", v1::ActorType_Name(a.type())));

@@ -1,5 +1,6 @@
 #include "lanercnn/server/validation.h"
 
+#include <algorithm>
 #include <cmath>
 #include <unordered_map>
 
@@ -239,6 +240,37 @@ RpcError CheckMapDistance(const v1::PredictRequest& r, const mapdb::Box2& b, dou
     }
   }
   if (e.violations.empty()) return RpcError{};
+  RpcError out = InvalidArgument(std::move(e.violations));
+  out.omitted_violations = e.omitted_violations;
+  return out;
+}
+
+RpcError ValidateRequestedActorTypes(const v1::PredictRequest& request,
+                                     const ForecastPolicy& policy) {
+  RpcError e;
+  std::vector<int> seen;
+  for (int i = 0; i < request.forecast_actor_types_size(); ++i) {
+    const v1::ActorType t = request.forecast_actor_types(i);
+    const std::string field = absl::StrFormat("forecast_actor_types[%d]", i);
+    const std::string name =
+        v1::ActorType_IsValid(t) ? v1::ActorType_Name(t) : absl::StrFormat("actor type %d", t);
+    const bool by_network = std::find(policy.forecast_actor_types.begin(),
+                                      policy.forecast_actor_types.end(),
+                                      t) != policy.forecast_actor_types.end();
+    const bool kinematic =
+        std::any_of(policy.kinematic_forecasts.begin(), policy.kinematic_forecasts.end(),
+                    [t](const KinematicForecast& f) { return f.type == t; });
+    if (std::find(seen.begin(), seen.end(), static_cast<int>(t)) != seen.end()) {
+      e.AddViolation(field, absl::StrFormat("%s is listed twice", name));
+    } else if (!by_network && !kinematic) {
+      e.AddViolation(field, absl::StrFormat("%s is not a type this server forecasts "
+                                            "(ServerStatus.forecast_policy); a request can only "
+                                            "narrow the policy",
+                                            name));
+    }
+    seen.push_back(static_cast<int>(t));
+  }
+  if (e.violations.empty() && e.omitted_violations == 0) return RpcError{};
   RpcError out = InvalidArgument(std::move(e.violations));
   out.omitted_violations = e.omitted_violations;
   return out;

@@ -124,6 +124,25 @@ TEST_F(PredictE2E, NumModesAndTargetsAreRespected) {
   EXPECT_EQ(not_requested, 4);
 }
 
+TEST_F(PredictE2E, ARequestNarrowsTheForecastTypesButCannotWidenThem) {
+  v1::PredictRequest request = DemoRequest();
+  request.add_forecast_actor_types(v1::ACTOR_TYPE_PEDESTRIAN);
+  auto r = client().Predict(request);
+  ASSERT_TRUE(r.ok()) << r.error.ToString();
+  ASSERT_EQ(r.value.forecasts_size(), 1);
+  EXPECT_EQ(r.value.forecasts(0).actor_id(), "ped-1");
+  EXPECT_EQ(r.value.skipped_actors_size(), 4);
+  for (const auto& s : r.value.skipped_actors()) {
+    EXPECT_EQ(s.reason(), v1::FORECAST_SKIP_REASON_ACTOR_TYPE_NOT_FORECAST) << s.actor_id();
+  }
+  request.add_forecast_actor_types(v1::ACTOR_TYPE_UNKNOWN);
+  auto wider = client().Predict(request);
+  EXPECT_EQ(wider.error.code, grpc::StatusCode::INVALID_ARGUMENT);
+  ASSERT_EQ(wider.error.field_violations().size(), 1u);
+  EXPECT_EQ(wider.error.field_violations()[0].field(), "forecast_actor_types[1]");
+  ExpectStillServing();
+}
+
 TEST_F(PredictE2E, ActorNearButOffTheRoadIsSkipped) {
   v1::PredictRequest request = DemoRequest();
   for (auto& s : *request.mutable_actors(0)->mutable_states())

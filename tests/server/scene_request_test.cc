@@ -142,6 +142,23 @@ TEST(SceneRequest, RoadUsersOffTheLaneGraphGoToTheirKinematicForecaster) {
   EXPECT_EQ(b.kinematic_targets.size(), 2u);
 }
 
+TEST(SceneRequest, ARequestsOwnActorTypesNarrowThePolicy) {
+  v1::PredictRequest r;
+  r.set_map_id("m");
+  *r.add_actors() = Track("ped", v1::ACTOR_TYPE_PEDESTRIAN, 0, 100'000, 20, 1.0);
+  *r.add_actors() = Track("car", v1::ACTOR_TYPE_VEHICLE, 0, 100'000, 20, 8.0);
+  r.add_forecast_actor_types(v1::ACTOR_TYPE_PEDESTRIAN);
+  const SceneRequest s = BuildSceneRequest(r, ForecastPolicy{}, GridSpec{});
+  EXPECT_EQ(s.window.tracks.size(), 2u) << "the car is still context";
+  EXPECT_TRUE(s.targets.empty());
+  ASSERT_EQ(s.kinematic_targets.size(), 1u);
+  EXPECT_EQ(s.actor_of_track[s.kinematic_targets[0].track], 0);
+  ASSERT_EQ(s.skipped.size(), 1u);
+  EXPECT_EQ(s.skipped[0].actor, 1);
+  EXPECT_EQ(s.skipped[0].reason, v1::FORECAST_SKIP_REASON_ACTOR_TYPE_NOT_FORECAST);
+  EXPECT_NE(s.skipped[0].message.find("forecast_actor_types"), std::string::npos);
+}
+
 TEST(SceneRequest, StatesOlderThanTheHistoryWindowAreIgnored) {
   v1::PredictRequest r;
   r.set_map_id("m");

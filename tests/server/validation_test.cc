@@ -233,5 +233,26 @@ TEST(Validation, ModelPinsAreChecked) {
   EXPECT_TRUE(HasViolation(ValidatePredictRequest(r, ServerLimits{}, 6), "model_label", "not both"));
 }
 
+TEST(Validation, ARequestCanNarrowTheForecastTypesButNotWidenThem) {
+  v1::PredictRequest r = Good();
+  const ForecastPolicy policy;  // Network: vehicle, bus, truck; kinematic: ped, cyclist, moto.
+  EXPECT_TRUE(ValidateRequestedActorTypes(r, policy).ok()) << "empty: the server's policy";
+  r.add_forecast_actor_types(v1::ACTOR_TYPE_VEHICLE);
+  r.add_forecast_actor_types(v1::ACTOR_TYPE_PEDESTRIAN);
+  EXPECT_TRUE(ValidateRequestedActorTypes(r, policy).ok());
+  r.add_forecast_actor_types(v1::ACTOR_TYPE_UNKNOWN);
+  r.add_forecast_actor_types(v1::ACTOR_TYPE_VEHICLE);
+  const RpcError e = ValidateRequestedActorTypes(r, policy);
+  EXPECT_EQ(e.code, absl::StatusCode::kInvalidArgument);
+  EXPECT_TRUE(HasViolation(e, "forecast_actor_types[2]", "only narrow"));
+  EXPECT_TRUE(HasViolation(e, "forecast_actor_types[3]", "listed twice"));
+  EXPECT_EQ(e.violations.size(), 2u);
+  ForecastPolicy network_only;
+  network_only.kinematic_forecasts.clear();
+  v1::PredictRequest ped = Good();
+  ped.add_forecast_actor_types(v1::ACTOR_TYPE_PEDESTRIAN);
+  EXPECT_TRUE(HasViolation(ValidateRequestedActorTypes(ped, network_only), "forecast_actor_types[0]"));
+}
+
 }  // namespace
 }  // namespace lanercnn::server

@@ -88,7 +88,9 @@ class Scene:
 
     ``reference_time`` (seconds) is the scene's "now"; None means the latest
     state. ``targets`` limits which actors are forecast (empty: all that
-    qualify). ``num_modes`` is K (0: the server default, 6).
+    qualify), ``forecast_types`` which actor types (empty: the server's
+    policy; it can be narrowed, not widened). ``num_modes`` is K (0: the
+    server default, 6).
     """
 
     map_id: str
@@ -99,6 +101,7 @@ class Scene:
     num_modes: int = 0
     request_id: str = ""
     timeout_ms: Optional[int] = None
+    forecast_types: Sequence[Union[str, int]] = ()
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "Scene":
@@ -148,6 +151,7 @@ class Scene:
         if self.timeout_ms is not None:
             request.timeout_ms = self.timeout_ms
         request.target_actor_ids.extend(self.targets)
+        request.forecast_actor_types.extend(actor_type_value(t) for t in self.forecast_types)
         for actor in self.actors:
             a = request.actors.add(id=actor.id, type=actor_type_value(actor.type))
             if actor.length is not None:

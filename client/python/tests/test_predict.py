@@ -83,6 +83,23 @@ def test_scene_dataclasses_and_request_passthrough(client: Client) -> None:
     assert client.predict(request).request_id == "py-request-2"
 
 
+def test_forecast_types_narrow_the_policy_but_cannot_widen_it(client: Client) -> None:
+    walk = [State(t=0.1 * i, x=-13.0 + 0.05 * i, y=-8.0 + 0.12 * i) for i in range(20)]
+    drive = [State(t=0.1 * i, x=-55.0 + 0.8 * i, y=-1.45, heading=0.0) for i in range(20)]
+    actors = [Actor("ped", "pedestrian", walk), Actor("car", "vehicle", drive)]
+    only_people = Scene(map_id="demo_intersection", actors=actors, forecast_types=["pedestrian"])
+    prediction = client.predict(only_people)
+    assert list(prediction.forecasts) == ["ped"]
+    assert [s.actor_id for s in prediction.skipped] == ["car"]
+    assert prediction.skipped[0].reason == "ACTOR_TYPE_NOT_FORECAST"
+
+    wider = Scene(map_id="demo_intersection", actors=actors, forecast_types=["pedestrian", "unknown"])
+    with pytest.raises(LanercnnError) as raised:
+        client.predict(wider)
+    assert raised.value.code == grpc.StatusCode.INVALID_ARGUMENT
+    assert [v.field for v in raised.value.field_violations] == ["forecast_actor_types[1]"]
+
+
 def test_nan_coordinate_raises_with_field_violation(client: Client, demo_scene: dict[str, Any]) -> None:
     actor_index, state_index = 1, 3
     demo_scene["actors"][actor_index]["states"][state_index]["x"] = math.nan

@@ -15,7 +15,8 @@
 // Only actors valid at the present step are window tracks (context for every
 // forecast). Forecast targets are the tracks that pass the ForecastPolicy
 // checks that need no map, in this order: requested (target_actor_ids), a
-// forecast type (the network's, else a kinematic one), min_history_states
+// type the request asks for (forecast_actor_types; empty: any), a forecast
+// type (the network's, else a kinematic one), min_history_states
 // inside the history window, latest state at most max_state_age_ms old, and
 // not stationary (when skip_stationary). Network targets go to `targets`,
 // kinematic ones to `kinematic_targets` with their forecaster.

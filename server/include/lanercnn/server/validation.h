@@ -41,6 +41,12 @@ RpcError ValidateBatchLimits(const v1::PredictBatchRequest& batch, const ServerL
 RpcError ValidatePredictRequest(const v1::PredictRequest& request, const ServerLimits& limits,
                                 int max_modes);
 
+// INVALID_ARGUMENT naming each forecast_actor_types[i] of `request` that
+// `policy` does not forecast (by the network or kinematically) or that repeats
+// an earlier entry: a request may narrow the policy, not widen it.
+RpcError ValidateRequestedActorTypes(const v1::PredictRequest& request,
+                                     const ForecastPolicy& policy);
+
 // INVALID_ARGUMENT naming every state farther than `max_distance` metres
 // outside `bounds` (the map's bounding box).
 RpcError CheckMapDistance(const v1::PredictRequest& request, const mapdb::Box2& bounds,
