@@ -196,16 +196,7 @@ TEST_F(MapCliTest, AutowareMapFolderUsesMapProjectorInfoYaml) {
   std::filesystem::create_directories(folder);
   {
     std::ofstream osm(folder / "lanelet2_map.osm");
-    osm << "<?xml version='1.0'?>\n<osm version='0.6'>\n"
-           "  <node id='1' lat='35.6800000' lon='139.7000000' />\n"
-           "  <node id='2' lat='35.6800000' lon='139.7004000' />\n"
-           "  <node id='3' lat='35.6800300' lon='139.7000000' />\n"
-           "  <node id='4' lat='35.6800300' lon='139.7004000' />\n"
-           "  <way id='10'><nd ref='3' /><nd ref='4' /></way>\n"
-           "  <way id='11'><nd ref='1' /><nd ref='2' /></way>\n"
-           "  <relation id='7'><member type='way' ref='10' role='left' />"
-           "<member type='way' ref='11' role='right' /><tag k='type' v='lanelet' />"
-           "<tag k='subtype' v='road' /></relation>\n</osm>\n";
+    osm << testing::ReadTextFile(testing::FixturePath("lanelet2/tokyo_two_lanelets.osm"));
     std::ofstream yaml(folder / "map_projector_info.yaml");
     yaml << "projector_type: MGRS\nvertical_datum: WGS84\nmgrs_grid: 54SUE\n";
   }

@@ -14,17 +14,10 @@ namespace {
 
 using ::testing::HasSubstr;
 
-const char kTinyOsm[] =
-    "<?xml version='1.0'?>\n<osm version='0.6'>\n"
-    "  <node id='1' lat='35.6800000' lon='139.7000000' />\n"
-    "  <node id='2' lat='35.6800000' lon='139.7004000' />\n"
-    "  <node id='3' lat='35.6800300' lon='139.7000000' />\n"
-    "  <node id='4' lat='35.6800300' lon='139.7004000' />\n"
-    "  <way id='10'><nd ref='3' /><nd ref='4' /></way>\n"
-    "  <way id='11'><nd ref='1' /><nd ref='2' /></way>\n"
-    "  <relation id='7'><member type='way' ref='10' role='left' />"
-    "<member type='way' ref='11' role='right' /><tag k='type' v='lanelet' />"
-    "<tag k='subtype' v='road' /></relation>\n</osm>\n";
+// A lanelet near Tokyo, its nodes in lat/lon (the projectors' test map).
+std::string TinyOsm() {
+  return lanercnn::testing::ReadTextFile(lanercnn::testing::FixturePath("lanelet2/tokyo_two_lanelets.osm"));
+}
 
 class MapOpsProjectorTest : public ::testing::Test {
  protected:
@@ -39,7 +32,7 @@ class MapOpsProjectorTest : public ::testing::Test {
     ops_ = std::make_unique<MapOps>(*store_, *catalog_, *regions_, *lanes_, limits_);
   }
 
-  // Uploads kTinyOsm under `header` (map id and file name filled in).
+  // Uploads TinyOsm() under `header` (map id and file name filled in).
   RpcError Ingest(v1::IngestMapHeader header) {
     header.set_map_id("tiny");
     header.set_file_name("lanelet2_map.osm");
@@ -48,7 +41,7 @@ class MapOpsProjectorTest : public ::testing::Test {
     *first.mutable_header() = header;
     if (RpcError e = upload.Add(first); !e.ok()) return e;
     v1::IngestMapRequest chunk;
-    chunk.set_chunk(kTinyOsm);
+    chunk.set_chunk(TinyOsm());
     if (RpcError e = upload.Add(chunk); !e.ok()) return e;
     v1::IngestMapResponse response;
     return upload.Commit([] { return RpcError{}; }, response);

@@ -126,12 +126,9 @@ class Prediction:
             timings_us=timings, raw=r)
 
 
-@dataclass(frozen=True)
-class StreamResult:
-    """The answer to one PredictStream tick: either ``prediction`` or ``error`` is set."""
+class _Outcome:
+    """An answer that carries either ``prediction`` or ``error`` (a stream tick, a batch item)."""
 
-    sequence: int
-    request_id: str
     prediction: Optional[Prediction]
     error: Optional[LanercnnError]
 
@@ -140,11 +137,21 @@ class StreamResult:
         return self.error is None
 
     def result(self) -> Prediction:
-        """The prediction, or raises the tick's error."""
+        """The prediction, or raises the answer's error."""
         if self.error is not None:
             raise self.error
         assert self.prediction is not None
         return self.prediction
+
+
+@dataclass(frozen=True)
+class StreamResult(_Outcome):
+    """The answer to one PredictStream tick: either ``prediction`` or ``error`` is set."""
+
+    sequence: int
+    request_id: str
+    prediction: Optional[Prediction]
+    error: Optional[LanercnnError]
 
     @classmethod
     def from_proto(cls, r: Any) -> "StreamResult":
@@ -154,7 +161,7 @@ class StreamResult:
 
 
 @dataclass(frozen=True)
-class BatchResult:
+class BatchResult(_Outcome):
     """The answer to one request of a PredictBatch: either ``prediction`` or ``error`` is set.
 
     ``index`` is the request's place in the batch.
@@ -164,17 +171,6 @@ class BatchResult:
     request_id: str
     prediction: Optional[Prediction]
     error: Optional[LanercnnError]
-
-    @property
-    def ok(self) -> bool:
-        return self.error is None
-
-    def result(self) -> Prediction:
-        """The prediction, or raises the item's error."""
-        if self.error is not None:
-            raise self.error
-        assert self.prediction is not None
-        return self.prediction
 
     @classmethod
     def from_proto(cls, index: int, item: Any) -> "BatchResult":
