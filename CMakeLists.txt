@@ -58,6 +58,8 @@ endif()
 
 # ---- Modules (dependencies point down docs/architecture.md's table) -------------
 add_subdirectory(base)
+add_subdirectory(input)
+add_subdirectory(geo)
 add_subdirectory(proto)
 add_subdirectory(mapdb)
 add_subdirectory(scenes)

@@ -14,6 +14,8 @@ foreach(_b ${_benches})
     LANERCNN_DEFAULT_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
 endforeach()
 target_link_libraries(train_bench PRIVATE lanercnn_train_core)
+# The engine benchmark reads recorded scenes (real_track_scenes.h).
+target_link_libraries(engine_bench PRIVATE lanercnn_scenes)
 if(TARGET twin_bench)
   target_link_libraries(twin_bench PRIVATE lanercnn_train)
 endif()

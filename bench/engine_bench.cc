@@ -49,7 +49,7 @@ void BM_Engine(benchmark::State& state) {
   const RealTrackScenes& real_scenes = RealTrackScenes::Get();
   if (!real_scenes.SkipUnlessReady(state, actors)) return;
   const Engine& engine = real_scenes.engine();
-  const scenes::Window window = real_scenes.Scene(actors);
+  const input::Window window = real_scenes.Scene(actors);
   const std::vector<int32_t> all = FirstTracks(actors);
   auto region = real_scenes.LoadRegion(window);
   if (!region.ok()) {
@@ -203,7 +203,7 @@ SharedMapsStore& GetSharedMapsStore() {
 
 enum class StoreContents { kSceneMapOnly, kEverySharedMap };
 
-// The 32-actor scene through Predict(window, store, targets): the region is
+// The 32-actor scene through Predict(window, regions, targets): the region is
 // loaded from the store on every call, as the server does on a cache miss.
 void BM_PredictFromStore(benchmark::State& state, StoreContents contents) {
   constexpr int kActors = 32;
@@ -229,17 +229,18 @@ void BM_PredictFromStore(benchmark::State& state, StoreContents contents) {
   for (const mapdb::MapInfo& m : *maps) segments += m.segment_count;
 
   const Engine& engine = real_scenes.engine();
-  const scenes::Window window = real_scenes.Scene(kActors);
+  const input::Window window = real_scenes.Scene(kActors);
   const std::vector<int32_t> all = FirstTracks(kActors);
+  mapdb::StoreRegionSource regions(*store);
   // One untimed call warms SQLite's page cache, as a serving process would be.
-  if (auto p = engine.Predict(window, *store, all); !p.ok()) {
+  if (auto p = engine.Predict(window, regions, all); !p.ok()) {
     state.SkipWithError(std::string(p.status().message()).c_str());
     return;
   }
   StageTimings sum;
   int64_t runs = 0;
   for (auto _ : state) {
-    auto p = engine.Predict(window, *store, all);
+    auto p = engine.Predict(window, regions, all);
     if (!p.ok()) {
       state.SkipWithError(std::string(p.status().message()).c_str());
       return;

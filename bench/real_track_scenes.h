@@ -124,8 +124,8 @@ class RealTrackScenes {
 
   // The first `actors` tracks as one window; every track is a target.
   // Requires 1 <= actors <= num_tracks().
-  scenes::Window Scene(int actors) const {
-    scenes::Window w;
+  input::Window Scene(int actors) const {
+    input::Window w;
     w.id = "bench";
     w.map_id = kSceneMap;
     w.past_steps = kPastSteps;
@@ -136,7 +136,7 @@ class RealTrackScenes {
   }
 
   // The region every LaneRoI of `window` needs (engine().config()).
-  absl::StatusOr<mapdb::RegionGraph> LoadRegion(const scenes::Window& window) const {
+  absl::StatusOr<mapdb::RegionGraph> LoadRegion(const input::Window& window) const {
     const std::vector<int32_t> all = FirstTracks(static_cast<int>(window.tracks.size()));
     return store_->LoadRegion(kSceneMap, model::SceneRegion(window, all, engine_->config()));
   }
@@ -211,9 +211,9 @@ class RealTrackScenes {
       if (r.map_id != kSceneMap) continue;
       auto read = scenes::LoadRecording(r);
       if (!read.ok()) continue;
-      for (const scenes::Window& w : scenes::MakeWindows(read->scene, options)) {
-        for (const scenes::WindowTrack& t : w.tracks) {
-          if (t.type != scenes::ActorType::kVehicle) continue;
+      for (const input::Window& w : scenes::MakeWindows(read->scene, options)) {
+        for (const input::WindowTrack& t : w.tracks) {
+          if (t.type != input::ActorType::kVehicle) continue;
           tracks_.push_back(t);
           if (num_tracks() == kMaxSceneActors) return;
         }
@@ -229,7 +229,7 @@ class RealTrackScenes {
   std::unique_ptr<mapdb::MapStore> store_;
   std::unique_ptr<model::Engine> engine_;
   std::string weights_label_;
-  std::vector<scenes::WindowTrack> tracks_;
+  std::vector<input::WindowTrack> tracks_;
   std::string error_;
 };
 

@@ -36,7 +36,7 @@ const Batch& GetBatch(const model::ModelConfig& config) {
     Batch b;
     const RealTrackScenes& scenes = RealTrackScenes::Get();
     for (int actors : {8, 10, 12, 14}) {
-      const scenes::Window w = scenes.Scene(actors);
+      const input::Window w = scenes.Scene(actors);
       auto region = scenes.LoadRegion(w);
       if (!region.ok()) continue;
       auto s = BuildSample(*region, w, config, {});

@@ -45,7 +45,7 @@ absl::StatusOr<const model::SceneInput*> EncodedScene(const RealTrackScenes& rea
   std::lock_guard<std::mutex> lock(mutex);
   std::unique_ptr<model::SceneInput>& input = encoded[actors];
   if (!input) {
-    const scenes::Window window = real_scenes.Scene(actors);
+    const input::Window window = real_scenes.Scene(actors);
     auto region = real_scenes.LoadRegion(window);
     if (!region.ok()) return region.status();
     auto in =

@@ -19,7 +19,7 @@ target_include_directories(lanercnn_health_proto PUBLIC ${_health_gen})
 target_link_libraries(lanercnn_health_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 
 lanercnn_add_library(lanercnn_client ${CMAKE_CURRENT_SOURCE_DIR}
-  DEPS lanercnn_proto lanercnn_health_proto gRPC::grpc++ absl::status absl::statusor
+  DEPS lanercnn_proto lanercnn_health_proto lanercnn_geo gRPC::grpc++ absl::status absl::statusor
        absl::strings absl::str_format
   PRIVATE_DEPS nlohmann_json::nlohmann_json OpenSSL::Crypto ZLIB::ZLIB)
 

@@ -1,5 +1,5 @@
 lanercnn_add_library(lanercnn_eval ${CMAKE_CURRENT_SOURCE_DIR}
-  DEPS lanercnn_model lanercnn_scenes lanercnn_mapdb absl::status absl::statusor absl::strings absl::str_format
+  DEPS lanercnn_input lanercnn_model lanercnn_scenes lanercnn_mapdb absl::status absl::statusor absl::strings absl::str_format
   PRIVATE_DEPS nlohmann_json::nlohmann_json)
 
 add_executable(lanercnn-eval ${CMAKE_CURRENT_SOURCE_DIR}/tools/eval_cli.cc)

@@ -2,7 +2,7 @@
 # lanercnn-server: the binary. See docs/server.md.
 find_package(OpenMP REQUIRED)
 lanercnn_add_library(lanercnn_server ${CMAKE_CURRENT_SOURCE_DIR}
-  DEPS lanercnn_base lanercnn_model lanercnn_mapdb lanercnn_proto gRPC::grpc++ absl::status absl::statusor
+  DEPS lanercnn_base lanercnn_input lanercnn_model lanercnn_mapdb lanercnn_proto gRPC::grpc++ absl::status absl::statusor
        absl::strings absl::str_format OpenMP::OpenMP_CXX
   PRIVATE_DEPS gRPC::grpc++_reflection spdlog::spdlog nlohmann_json::nlohmann_json CLI11::CLI11
                Boost::headers ZLIB::ZLIB)

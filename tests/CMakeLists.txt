@@ -36,12 +36,14 @@ function(lanercnn_add_tests module)
   lanercnn_add_test_executable(${module}_tests SOURCES ${_tests} DEPS ${ARG_DEPS} LABEL ${module})
 endfunction()
 
-lanercnn_add_tests(base DEPS lanercnn_base)
+lanercnn_add_tests(base DEPS lanercnn_base nlohmann_json::nlohmann_json)
+lanercnn_add_tests(input DEPS lanercnn_input)
+lanercnn_add_tests(geo DEPS lanercnn_geo GeographicLib::GeographicLib)
 lanercnn_add_tests(mapdb DEPS lanercnn_mapdb nlohmann_json::nlohmann_json)
 # The OpenDRIVE reference-line maths is internal to mapdb and tested directly.
 target_include_directories(mapdb_tests PRIVATE ${PROJECT_SOURCE_DIR}/mapdb/src)
 # Projector tests check against GeographicLib's own forward/reverse.
-target_link_libraries(mapdb_tests PRIVATE GeographicLib::GeographicLib)
+target_link_libraries(mapdb_tests PRIVATE lanercnn_geo GeographicLib::GeographicLib)
 foreach(_module scenes model eval)
   if(TARGET lanercnn_${_module})
     lanercnn_add_tests(${_module} DEPS lanercnn_${_module} nlohmann_json::nlohmann_json)
@@ -62,7 +64,7 @@ if(TARGET lanercnn_client)
   lanercnn_add_tests(client DEPS lanercnn_client nlohmann_json::nlohmann_json)
 endif()
 if(TARGET lanercnn_server AND TARGET lanercnn_client)
-  lanercnn_add_tests(e2e DEPS lanercnn_server lanercnn_client nlohmann_json::nlohmann_json)
+  lanercnn_add_tests(e2e DEPS lanercnn_server lanercnn_client lanercnn_eval nlohmann_json::nlohmann_json)
   # The end-to-end tests also run the real binaries.
   target_compile_definitions(e2e_tests PRIVATE
     LANERCNN_SERVER_BIN="$<TARGET_FILE:lanercnn-server>"

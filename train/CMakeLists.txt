@@ -23,7 +23,7 @@ add_library(lanercnn_train_core STATIC
   ${_train_dir}/src/validation.cc)
 target_include_directories(lanercnn_train_core PUBLIC ${_train_dir}/include PRIVATE ${_train_dir}/src)
 target_link_libraries(lanercnn_train_core
-  PUBLIC lanercnn_base lanercnn_model lanercnn_scenes lanercnn_mapdb absl::status absl::statusor absl::strings
+  PUBLIC lanercnn_base lanercnn_input lanercnn_model lanercnn_scenes lanercnn_mapdb lanercnn_eval absl::status absl::statusor absl::strings
          absl::str_format lanercnn_options
   PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB OpenMP::OpenMP_CXX)
 

@@ -96,6 +96,17 @@ std::string RpcError::reason() const {
   return "";
 }
 
+std::string RpcError::metadata(const std::string& key) const {
+  for (const auto& any : details.details()) {
+    google::rpc::ErrorInfo info;
+    if (any.Is<google::rpc::ErrorInfo>() && any.UnpackTo(&info)) {
+      auto it = info.metadata().find(key);
+      return it == info.metadata().end() ? "" : it->second;
+    }
+  }
+  return "";
+}
+
 std::vector<google::rpc::BadRequest::FieldViolation> RpcError::field_violations() const {
   std::vector<google::rpc::BadRequest::FieldViolation> out;
   for (const auto& any : details.details()) {
@@ -335,37 +346,72 @@ Result<v1::ListMapsResponse> Client::ListMaps(int page_size, const std::string& 
   return r;
 }
 
-Result<std::vector<v1::MapInfo>> Client::ListAllMaps() {
-  Result<std::vector<v1::MapInfo>> r;
+namespace {
+
+// Every item of a paged list, following next_page_token to the last page.
+template <typename Item, typename Fetch, typename Items>
+Result<std::vector<Item>> FollowPages(Fetch fetch, Items items) {
+  Result<std::vector<Item>> r;
   std::string token;
   do {
-    auto page = ListMaps(0, token);
+    auto page = fetch(token);
     if (!page.ok()) {
       r.error = page.error;
       return r;
     }
-    for (const v1::MapInfo& m : page.value.maps()) r.value.push_back(m);
+    for (const Item& item : items(page.value)) r.value.push_back(item);
     token = page.value.next_page_token();
   } while (!token.empty());
   return r;
 }
 
-Result<v1::MapInfo> Client::GetMap(const std::string& map_id) {
+}  // namespace
+
+Result<std::vector<v1::MapInfo>> Client::ListAllMaps() {
+  return FollowPages<v1::MapInfo>(
+      [this](const std::string& token) { return ListMaps(0, token); },
+      [](const v1::ListMapsResponse& page) -> const auto& { return page.maps(); });
+}
+
+Result<v1::MapInfo> Client::GetMap(const std::string& map_id, std::optional<int64_t> version) {
   Result<v1::MapInfo> r;
   v1::GetMapRequest request;
   request.set_map_id(map_id);
+  if (version) request.set_version(*version);
   grpc::ClientContext context;
   Prepare(context, false);
   r.error = RpcError::FromGrpc(maps_->GetMap(&context, request, &r.value));
   return r;
 }
 
+Result<v1::ListMapVersionsResponse> Client::ListMapVersions(const std::string& map_id,
+                                                            int page_size,
+                                                            const std::string& page_token) {
+  Result<v1::ListMapVersionsResponse> r;
+  v1::ListMapVersionsRequest request;
+  request.set_map_id(map_id);
+  request.set_page_size(page_size);
+  request.set_page_token(page_token);
+  grpc::ClientContext context;
+  Prepare(context, false);
+  r.error = RpcError::FromGrpc(maps_->ListMapVersions(&context, request, &r.value));
+  return r;
+}
+
+Result<std::vector<v1::MapInfo>> Client::ListAllMapVersions(const std::string& map_id) {
+  return FollowPages<v1::MapInfo>(
+      [this, &map_id](const std::string& token) { return ListMapVersions(map_id, 0, token); },
+      [](const v1::ListMapVersionsResponse& page) -> const auto& { return page.versions(); });
+}
+
 Result<v1::DeleteMapResponse> Client::DeleteMap(const std::string& map_id,
-                                                std::optional<int64_t> expected_version) {
+                                                std::optional<int64_t> expected_version,
+                                                std::optional<int64_t> version) {
   Result<v1::DeleteMapResponse> r;
   v1::DeleteMapRequest request;
   request.set_map_id(map_id);
   if (expected_version) request.set_expected_version(*expected_version);
+  if (version) request.set_version(*version);
   grpc::ClientContext context;
   Prepare(context, true);
   r.error = RpcError::FromGrpc(maps_->DeleteMap(&context, request, &r.value));

@@ -92,11 +92,48 @@ std::string ToJson(const google::protobuf::Message& message) {
   return out;
 }
 
-std::string ToGeoJson(const v1::PredictRequest& request, const v1::PredictResponse& response) {
+absl::StatusOr<geo::LocalFrame> Wgs84FrameOf(const v1::MapFrame& frame) {
+  geo::FrameSpec spec;
+  switch (frame.kind()) {
+    case v1::MAP_FRAME_KIND_UTM: spec.kind = geo::FrameKind::kUtm; break;
+    case v1::MAP_FRAME_KIND_MGRS: spec.kind = geo::FrameKind::kMgrs; break;
+    case v1::MAP_FRAME_KIND_LOCAL_CARTESIAN: spec.kind = geo::FrameKind::kLocalCartesian; break;
+    case v1::MAP_FRAME_KIND_TRANSVERSE_MERCATOR:
+      spec.kind = geo::FrameKind::kTransverseMercator;
+      break;
+    default:
+      return absl::FailedPreconditionError(absl::StrFormat(
+          "map frame %s has no geodetic reference: coordinates stay local metres",
+          v1::MapFrameKind_Name(frame.kind())));
+  }
+  spec.utm_zone = frame.utm_zone();
+  spec.utm_north = frame.utm_north();
+  spec.origin_x = frame.origin_x();
+  spec.origin_y = frame.origin_y();
+  if (frame.has_origin_lat()) spec.origin_lat = frame.origin_lat();
+  if (frame.has_origin_lon()) spec.origin_lon = frame.origin_lon();
+  if (frame.has_origin_alt()) spec.origin_alt = frame.origin_alt();
+  return geo::LocalFrame::Create(spec);
+}
+
+absl::StatusOr<std::string> ToGeoJson(const v1::PredictRequest& request,
+                                      const v1::PredictResponse& response,
+                                      const geo::LocalFrame* wgs84) {
+  absl::Status failed;
+  auto point = [&](double x, double y) -> nlohmann::json {
+    if (wgs84 == nullptr) return {x, y};
+    auto ll = wgs84->ToWgs84({x, y});
+    if (!ll.ok()) {
+      if (failed.ok()) failed = ll.status();
+      return {0.0, 0.0};
+    }
+    return {ll->lon, ll->lat};  // RFC 7946: longitude first.
+  };
   nlohmann::json features = nlohmann::json::array();
   for (const v1::Actor& a : request.actors()) {
     nlohmann::json coords = nlohmann::json::array();
-    for (const v1::ActorState& s : a.states()) coords.push_back({s.x(), s.y()});
+    for (const v1::ActorState& s : a.states()) coords.push_back(point(s.x(), s.y()));
+    if (coords.empty()) continue;
     if (coords.size() == 1) coords.push_back(coords[0]);
     features.push_back(
         {{"type", "Feature"},
@@ -110,9 +147,9 @@ std::string ToGeoJson(const v1::PredictRequest& request, const v1::PredictRespon
       nlohmann::json coords = nlohmann::json::array();
       if (actor != nullptr && actor->states_size() > 0) {
         const auto& last = actor->states(actor->states_size() - 1);
-        coords.push_back({last.x(), last.y()});
+        coords.push_back(point(last.x(), last.y()));
       }
-      for (const v1::Waypoint& w : f.modes(m).waypoints()) coords.push_back({w.x(), w.y()});
+      for (const v1::Waypoint& w : f.modes(m).waypoints()) coords.push_back(point(w.x(), w.y()));
       features.push_back({{"type", "Feature"},
                           {"geometry", {{"type", "LineString"}, {"coordinates", coords}}},
                           {"properties",
@@ -123,13 +160,20 @@ std::string ToGeoJson(const v1::PredictRequest& request, const v1::PredictRespon
                             {"probability", f.modes(m).probability()}}}});
     }
   }
+  if (!failed.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("GeoJSON in WGS84: %s (write local metres instead with "
+                        "--local-coordinates)",
+                        failed.message()));
+  }
   nlohmann::json doc = {{"type", "FeatureCollection"},
                         {"lanercnn",
                          {{"map_id", response.map_id()},
                           {"map_version", response.map_version()},
                           {"coordinates",
-                           "local metres of the map frame (x east, y north), not "
-                           "WGS84"}}},
+                           wgs84 != nullptr ? "WGS84 longitude, latitude (RFC 7946)"
+                                            : "local metres of the map frame (x east, y "
+                                              "north), not WGS84"}}},
                         {"features", features}};
   return doc.dump(1) + "\n";
 }

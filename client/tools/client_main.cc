@@ -1,7 +1,7 @@
 // lanercnn-client: the example client of the LaneRCNN server (docs/client.md).
 //
 //   lanercnn-client predict SCENE [--format table|json|geojson] [--svg FILE]
-//   lanercnn-client maps list|ingest|info|delete|lanes ...
+//   lanercnn-client maps list|ingest|versions|info|delete|lanes ...
 //   lanercnn-client health [--wait SECONDS]
 //   lanercnn-client status | reload [--version V]
 //   lanercnn-client bench SCENE... [--concurrency N] [--duration S] [--batch N] [--scenes-total N]
@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <iostream>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -99,7 +100,9 @@ struct PredictArgs {
   bool focal = false;
   std::string request_id;
   bool print_request = false;
+  bool local_coordinates = false;
   std::string out;
+  int64_t map_version = 0;  // Pins a held map version; 0: the latest.
 };
 
 absl::StatusOr<v1::PredictRequest> LoadRequest(const PredictArgs& a, const std::string& scene) {
@@ -123,6 +126,7 @@ absl::StatusOr<v1::PredictRequest> LoadRequest(const PredictArgs& a, const std::
   auto r = ReadSceneFile(scene, o);
   if (!r.ok()) return r.status();
   if (a.modes > 0) r->set_num_modes(a.modes);
+  if (a.map_version > 0) r->set_map_version(a.map_version);
   if (!a.request_id.empty()) r->set_request_id(a.request_id);
   if (!a.targets.empty()) {
     r->clear_target_actor_ids();
@@ -150,7 +154,21 @@ int RunPredict(const ClientOptions& options, const PredictArgs& a) {
   if (a.format == "json") {
     text = ToJson(r.value) + "\n";
   } else if (a.format == "geojson") {
-    text = ToGeoJson(*request, r.value);
+    // WGS84 when the map is geo-referenced, so the file overlays the map's
+    // lane export; the frame is the answering version's.
+    std::optional<geo::LocalFrame> wgs84;
+    if (!a.local_coordinates) {
+      auto map = client.GetMap(r.value.map_id(), r.value.map_version());
+      if (!map.ok()) return Fail(map.error);
+      auto frame = Wgs84FrameOf(map.value.frame());
+      if (frame.ok()) wgs84.emplace(*frame);
+    }
+    auto geojson = ToGeoJson(*request, r.value, wgs84 ? &*wgs84 : nullptr);
+    if (!geojson.ok()) {
+      std::cerr << "lanercnn-client: " << geojson.status().message() << "\n";
+      return 1;
+    }
+    text = *geojson;
   } else {
     text = FormatTable(*request, r.value);
   }
@@ -205,6 +223,9 @@ int main(int argc, char** argv) {
                       "scene JSON, INTERACTION vehicle_tracks CSV or Argoverse 1 CSV");
   predict->add_option("--request", pa.request_json, "send this PredictRequest JSON instead");
   predict->add_option("--map-id", pa.map_id, "map id (default: the file's)");
+  predict->add_option("--map-version", pa.map_version,
+                      "pin this held map version (maps versions lists them) [the latest]")
+      ->check(CLI::Range(int64_t{1}, INT64_MAX));
   predict->add_option("--at", pa.at, "present time, seconds on the file's clock");
   predict->add_option("--format", pa.format, "table, json or geojson [table]")
       ->check(CLI::IsMember({"table", "json", "geojson"}));
@@ -214,6 +235,8 @@ int main(int argc, char** argv) {
   predict->add_option("--targets", pa.targets, "comma-separated actor ids to forecast");
   predict->add_flag("--focal", pa.focal, "forecast only the file's focal actors (Argoverse AGENT)");
   predict->add_option("--request-id", pa.request_id, "request id for the server's logs");
+  predict->add_flag("--local-coordinates", pa.local_coordinates,
+                    "geojson: keep the map's local metres even when it is geo-referenced");
   predict->add_flag("--print-request", pa.print_request,
                     "print the PredictRequest as JSON and exit (converts CSV windows)");
 
@@ -231,12 +254,21 @@ int main(int argc, char** argv) {
   maps_ingest->add_option("--origin", origin, "Lanelet2: LAT,LON of the local origin");
   maps_ingest->add_option("--expected-version", expected,
                           "ingest only if the current version is this (0: must be new)");
+  int64_t map_version = 0;
+  CLI::App* maps_versions =
+      maps->add_subcommand("versions", "the held versions of one map, newest first");
+  maps_versions->add_option("map_id", map_id)->required();
+  maps_versions->add_flag("--json", json, "print JSON");
   CLI::App* maps_info = maps->add_subcommand("info", "metadata of one map");
   maps_info->add_option("map_id", map_id)->required();
+  maps_info->add_option("--version", map_version, "this held version [the latest]")
+      ->check(CLI::Range(int64_t{1}, INT64_MAX));
   maps_info->add_flag("--json", json, "print JSON");
-  CLI::App* maps_delete = maps->add_subcommand("delete", "delete a map");
+  CLI::App* maps_delete = maps->add_subcommand("delete", "delete a map (every held version)");
   maps_delete->add_option("map_id", map_id)->required();
   maps_delete->add_option("--expected-version", expected, "delete only at this version");
+  maps_delete->add_option("--version", map_version, "delete only this held version")
+      ->check(CLI::Range(int64_t{1}, INT64_MAX));
   std::string bbox, point;
   double radius = 10.0;
   bool boundaries = false;
@@ -327,20 +359,39 @@ int main(int argc, char** argv) {
           static_cast<long long>(m.inferred_relation_count()),
           static_cast<long long>(m.warning_count()), m.elapsed_seconds());
       for (const std::string& w : m.warnings()) std::printf("  warning: %s\n", w.c_str());
+      for (int64_t v : m.pruned_versions()) {
+        std::printf("  pruned v%lld (the server keeps the newest versions)\n",
+                    static_cast<long long>(v));
+      }
+      return 0;
+    }
+    if (*maps_versions) {
+      auto r = client.ListAllMapVersions(map_id);
+      if (!r.ok()) return Fail(r.error);
+      if (json) {
+        v1::ListMapVersionsResponse all;
+        for (const auto& m : r.value) *all.add_versions() = m;
+        std::cout << ToJson(all) << "\n";
+      } else {
+        std::cout << FormatMapTable(r.value);
+      }
       return 0;
     }
     if (*maps_info) {
-      auto r = client.GetMap(map_id);
+      auto r = client.GetMap(map_id, map_version > 0 ? std::optional<int64_t>(map_version)
+                                                     : std::nullopt);
       if (!r.ok()) return Fail(r.error);
       std::cout << (json ? ToJson(r.value) + "\n" : FormatMapInfo(r.value));
       return 0;
     }
     if (*maps_delete) {
-      auto r =
-          client.DeleteMap(map_id, expected >= 1 ? std::optional<int64_t>(expected) : std::nullopt);
+      auto r = client.DeleteMap(
+          map_id, expected >= 1 ? std::optional<int64_t>(expected) : std::nullopt,
+          map_version > 0 ? std::optional<int64_t>(map_version) : std::nullopt);
       if (!r.ok()) return Fail(r.error);
-      std::printf("deleted %s v%lld\n", r.value.map_id().c_str(),
-                  static_cast<long long>(r.value.deleted_version()));
+      for (int64_t v : r.value.deleted_versions()) {
+        std::printf("deleted %s v%lld\n", r.value.map_id().c_str(), static_cast<long long>(v));
+      }
       return 0;
     }
     if (*maps_lanes) {

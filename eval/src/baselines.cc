@@ -19,7 +19,7 @@ namespace {
 
 using mapdb::Point2;
 
-absl::Status ValidateInputs(const scenes::Window& window, const PredictionContext& context) {
+absl::Status ValidateInputs(const input::Window& window, const PredictionContext& context) {
   if (window.past_steps < 1) {
     return absl::InvalidArgumentError(
         absl::StrFormat("window %s: past_steps is %d, need >= 1", window.id, window.past_steps));
@@ -59,7 +59,7 @@ Trajectory StationaryTrajectory(const MotionState& m, int steps) {
 
 // Runs `one` on every target and collects the predictions.
 template <typename Fn>
-absl::StatusOr<std::vector<MultiModalPrediction>> ForEachTarget(const scenes::Window& window,
+absl::StatusOr<std::vector<MultiModalPrediction>> ForEachTarget(const input::Window& window,
                                                                 const PredictionContext& context,
                                                                 Fn one) {
   if (absl::Status s = ValidateInputs(window, context); !s.ok()) return s;
@@ -78,9 +78,9 @@ absl::StatusOr<std::vector<MultiModalPrediction>> ForEachTarget(const scenes::Wi
 // ---- Constant velocity --------------------------------------------------------
 
 absl::StatusOr<std::vector<MultiModalPrediction>> ConstantVelocityPredictor::Predict(
-    const scenes::Window& window, const PredictionContext& context) {
+    const input::Window& window, const PredictionContext& context) {
   return ForEachTarget(window, context,
-                       [&](const scenes::WindowTrack& track) -> absl::StatusOr<MultiModalPrediction> {
+                       [&](const input::WindowTrack& track) -> absl::StatusOr<MultiModalPrediction> {
                          absl::StatusOr<MotionState> m =
                              EstimateMotion(track, window.past_steps, window.dt, options_);
                          if (!m.ok()) return m.status();
@@ -91,9 +91,9 @@ absl::StatusOr<std::vector<MultiModalPrediction>> ConstantVelocityPredictor::Pre
 // ---- CTRV ---------------------------------------------------------------------
 
 absl::StatusOr<std::vector<MultiModalPrediction>> CtrvPredictor::Predict(
-    const scenes::Window& window, const PredictionContext& context) {
+    const input::Window& window, const PredictionContext& context) {
   return ForEachTarget(window, context,
-                       [&](const scenes::WindowTrack& track) -> absl::StatusOr<MultiModalPrediction> {
+                       [&](const input::WindowTrack& track) -> absl::StatusOr<MultiModalPrediction> {
                          absl::StatusOr<MotionState> m =
                              EstimateMotion(track, window.past_steps, window.dt, options_);
                          if (!m.ok()) return m.status();
@@ -130,8 +130,8 @@ Trajectory RollAlong(const internal::PathLine& line, double s0, double lateral0,
 }
 
 absl::StatusOr<MultiModalPrediction> LaneFollowOne(const LaneFollowingOptions& o,
-                                                   const scenes::Window& window,
-                                                   const scenes::WindowTrack& track,
+                                                   const input::Window& window,
+                                                   const input::WindowTrack& track,
                                                    const PredictionContext& context) {
   absl::StatusOr<MotionState> est = EstimateMotion(track, window.past_steps, window.dt, o.motion);
   if (!est.ok()) return est.status();
@@ -140,16 +140,17 @@ absl::StatusOr<MultiModalPrediction> LaneFollowOne(const LaneFollowingOptions& o
   const double dt = window.dt;
   if (m.stationary) return OneMode(StationaryTrajectory(m, steps));
   auto fallback = [&] { return OneMode(model::ConstantVelocityRollout(m, steps, dt)); };
-  if (context.store == nullptr || window.map_id.empty()) return fallback();
+  if (context.regions == nullptr || window.map_id.empty()) return fallback();
 
   const double horizon_s = steps * dt;
   const double reach = m.speed * horizon_s;
   mapdb::RegionOptions region_options;
   region_options.whole_lanes = true;  // A path needs each lane whole, not clipped at the box.
-  absl::StatusOr<mapdb::RegionGraph> region = context.store->LoadRegion(
+  absl::StatusOr<mapdb::SharedRegion> loaded = context.regions->LoadRegion(
       window.map_id, mapdb::Box2::Around(m.position, reach + o.region_margin_m), region_options);
-  if (absl::IsNotFound(region.status())) return fallback();
-  if (!region.ok()) return region.status();
+  if (absl::IsNotFound(loaded.status())) return fallback();
+  if (!loaded.ok()) return loaded.status();
+  const mapdb::RegionGraph* region = loaded->get();
   if (region->segments().empty()) return fallback();
 
   // Lane matching uses the direction the actor moves in, not its body
@@ -173,9 +174,9 @@ absl::StatusOr<MultiModalPrediction> LaneFollowOne(const LaneFollowingOptions& o
   std::vector<Point2> past;  // Valid past positions before the present.
   double past_length = 0.0;
   {
-    const scenes::GridState* prev = nullptr;
+    const input::GridState* prev = nullptr;
     for (int i = 0; i < m.present_index; ++i) {
-      const scenes::GridState& s = track.steps[i];
+      const input::GridState& s = track.steps[i];
       if (!model::IsObserved(s)) continue;
       past.push_back({s.x, s.y});
       if (prev != nullptr) past_length += std::hypot(s.x - prev->x, s.y - prev->y);
@@ -250,8 +251,8 @@ absl::StatusOr<MultiModalPrediction> LaneFollowOne(const LaneFollowingOptions& o
 }  // namespace
 
 absl::StatusOr<std::vector<MultiModalPrediction>> LaneFollowingPredictor::Predict(
-    const scenes::Window& window, const PredictionContext& context) {
-  return ForEachTarget(window, context, [&](const scenes::WindowTrack& track) {
+    const input::Window& window, const PredictionContext& context) {
+  return ForEachTarget(window, context, [&](const input::WindowTrack& track) {
     return LaneFollowOne(options_, window, track, context);
   });
 }

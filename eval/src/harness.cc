@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <optional>
 #include <random>
 
 #include <nlohmann/json.hpp>
@@ -12,6 +13,7 @@
 #include "lanercnn/eval/manoeuvre.h"
 #include "lanercnn/mapdb/file_ingest.h"
 #include "lanercnn/mapdb/map_store.h"
+#include "lanercnn/mapdb/region_source.h"
 #include "lanercnn/scenes/selection.h"
 
 namespace lanercnn::eval {
@@ -29,7 +31,7 @@ absl::Status EnsureMap(mapdb::MapStore& store, const scenes::Recording& recordin
 
 }  // namespace
 
-Trajectory GroundTruth(const scenes::Window& window, const scenes::WindowTrack& target) {
+Trajectory GroundTruth(const input::Window& window, const input::WindowTrack& target) {
   Trajectory gt;
   gt.reserve(window.future_steps);
   for (int i = window.past_steps; i < window.past_steps + window.future_steps; ++i) {
@@ -38,8 +40,8 @@ Trajectory GroundTruth(const scenes::Window& window, const scenes::WindowTrack& 
   return gt;
 }
 
-FinalState GroundTruthFinalState(const scenes::Window& window, const scenes::WindowTrack& target) {
-  const scenes::GridState& last = target.steps.back();
+FinalState GroundTruthFinalState(const input::Window& window, const input::WindowTrack& target) {
+  const input::GridState& last = target.steps.back();
   if (last.heading.has_value() && last.vx.has_value()) {
     return {*last.heading, std::hypot(*last.vx, *last.vy)};
   }
@@ -48,7 +50,7 @@ FinalState GroundTruthFinalState(const scenes::Window& window, const scenes::Win
   return estimated.ok() ? *estimated : FinalState{last.heading.value_or(0.0), 0.0};
 }
 
-std::string PredictionJsonLine(const scenes::Window& window, const scenes::WindowTrack& target,
+std::string PredictionJsonLine(const input::Window& window, const input::WindowTrack& target,
                                const MultiModalPrediction& prediction) {
   nlohmann::json modes = nlohmann::json::array();
   for (const Trajectory& mode : prediction.modes) {
@@ -95,7 +97,7 @@ absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const Evaluation
     for (const scenes::Recording& r : recordings) {
       auto read = scenes::LoadRecording(r);
       if (!read.ok()) return read.status();
-      for (const scenes::Window& w : scenes::MakeWindows(read->scene, options.windows)) {
+      for (const input::Window& w : scenes::MakeWindows(read->scene, options.windows)) {
         if (options.window_ids && !options.window_ids->count(w.id)) continue;
         candidates.emplace_back(scenes::WindowSampleRank(w.id, options.seed), w.id);
       }
@@ -112,22 +114,24 @@ absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const Evaluation
   };
 
   // Pass 2: predict and score the chosen windows.
-  PredictionContext context{store.get(), options.num_modes};
+  std::optional<mapdb::StoreRegionSource> regions;
+  if (store) regions.emplace(*store);
+  PredictionContext context{regions ? &*regions : nullptr, options.num_modes};
   std::set<std::string> maps_checked;
   EvaluationProgress progress{0, sampled ? static_cast<int64_t>(sample.size()) : 0, 0.0};
   auto last_report = Clock::now();
   for (const scenes::Recording& r : recordings) {
     auto read = scenes::LoadRecording(r);
     if (!read.ok()) return read.status();
-    std::vector<scenes::Window> windows = scenes::MakeWindows(read->scene, options.windows);
-    std::erase_if(windows, [&](const scenes::Window& w) { return !chosen(w.id); });
+    std::vector<input::Window> windows = scenes::MakeWindows(read->scene, options.windows);
+    std::erase_if(windows, [&](const input::Window& w) { return !chosen(w.id); });
     if (windows.empty()) continue;
     ++result.recordings;
     result.reads.Merge(read->report);
     if (store) {
       if (auto s = EnsureMap(*store, r, maps_checked); !s.ok()) return s;
     }
-    for (const scenes::Window& window : windows) {
+    for (const input::Window& window : windows) {
       auto predictions = predictor.Predict(PastOnly(window), context);
       if (!predictions.ok()) {
         return absl::Status(predictions.status().code(),
@@ -140,7 +144,7 @@ absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const Evaluation
             predictions->size(), window.target_indices.size(), window.id));
       }
       for (size_t k = 0; k < window.target_indices.size(); ++k) {
-        const scenes::WindowTrack& target = window.tracks[window.target_indices[k]];
+        const input::WindowTrack& target = window.tracks[window.target_indices[k]];
         const MultiModalPrediction& prediction = (*predictions)[k];
         if (auto s = ValidatePrediction(prediction, window.future_steps); !s.ok()) {
           return absl::InternalError(absl::StrFormat("%s: window %s actor %s: %s",
@@ -156,7 +160,7 @@ absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const Evaluation
             !s.ok()) {
           return s;
         }
-        if (auto s = result.by_actor_type.Add(std::string(scenes::ActorTypeName(target.type)),
+        if (auto s = result.by_actor_type.Add(std::string(input::ActorTypeName(target.type)),
                                               window.id, *metrics);
             !s.ok()) {
           return s;

@@ -8,9 +8,9 @@ LaneRcnnPredictor::LaneRcnnPredictor(model::Engine engine, std::string name)
     : engine_(std::move(engine)), name_(std::move(name)) {}
 
 absl::StatusOr<std::vector<MultiModalPrediction>> LaneRcnnPredictor::Predict(
-    const scenes::Window& window, const PredictionContext& context) {
-  if (context.store == nullptr) {
-    return absl::FailedPreconditionError("lanercnn needs the map store");
+    const input::Window& window, const PredictionContext& context) {
+  if (context.regions == nullptr) {
+    return absl::FailedPreconditionError("lanercnn needs a source of map regions");
   }
   // A shorter past than the model's is fine: its oldest steps count as unobserved.
   if (window.future_steps != engine_.config().future_steps || window.past_steps < 1) {
@@ -21,7 +21,7 @@ absl::StatusOr<std::vector<MultiModalPrediction>> LaneRcnnPredictor::Predict(
   const std::vector<int32_t> targets(window.target_indices.begin(), window.target_indices.end());
   model::PredictOptions options;
   options.num_modes = context.num_modes;
-  auto scene = engine_.Predict(window, *context.store, targets, options);
+  auto scene = engine_.Predict(window, *context.regions, targets, options);
   if (!scene.ok()) {
     return absl::Status(scene.status().code(),
                         absl::StrFormat("window %s: %s", window.id, scene.status().message()));

@@ -6,17 +6,17 @@
 namespace lanercnn::eval {
 namespace {
 
-double Distance(const scenes::GridState& a, const scenes::GridState& b) {
+double Distance(const input::GridState& a, const input::GridState& b) {
   return std::hypot(b.x - a.x, b.y - a.y);
 }
 
-double Direction(const scenes::GridState& from, const scenes::GridState& to) {
+double Direction(const input::GridState& from, const input::GridState& to) {
   return std::atan2(to.y - from.y, to.x - from.x);
 }
 
 // Direction of travel into step `at`: from the latest earlier step at least
 // `baseline` away (not before `first`).
-std::optional<double> HeadingInto(const std::vector<scenes::GridState>& steps, int first, int at,
+std::optional<double> HeadingInto(const std::vector<input::GridState>& steps, int first, int at,
                                   double baseline) {
   for (int i = at - 1; i >= first; --i) {
     if (steps[i].valid && Distance(steps[i], steps[at]) >= baseline) {
@@ -28,7 +28,7 @@ std::optional<double> HeadingInto(const std::vector<scenes::GridState>& steps, i
 
 // Direction of travel out of step `at`: to the earliest later step at least
 // `baseline` away (not after `last`).
-std::optional<double> HeadingOutOf(const std::vector<scenes::GridState>& steps, int at, int last,
+std::optional<double> HeadingOutOf(const std::vector<input::GridState>& steps, int at, int last,
                                    double baseline) {
   for (int i = at + 1; i <= last; ++i) {
     if (steps[i].valid && Distance(steps[at], steps[i]) >= baseline) {
@@ -52,9 +52,9 @@ std::string_view ManoeuvreName(Manoeuvre manoeuvre) {
   return "unknown";
 }
 
-Manoeuvre ClassifyManoeuvre(const scenes::Window& window, const scenes::WindowTrack& target,
+Manoeuvre ClassifyManoeuvre(const input::Window& window, const input::WindowTrack& target,
                             const ManoeuvreOptions& options) {
-  const std::vector<scenes::GridState>& s = target.steps;
+  const std::vector<input::GridState>& s = target.steps;
   const int present = window.past_steps - 1;
   const int end = static_cast<int>(s.size()) - 1;
   double travel = 0.0;

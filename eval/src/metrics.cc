@@ -144,6 +144,7 @@ absl::StatusOr<TargetMetrics> ComputeTargetMetrics(const MultiModalPrediction& p
   size_t best = 0;
   double probability_sum = 0.0;
   bool all_interaction_miss = true;
+  bool some_mode_on_path = false;
   size_t ade_mode = num_modes;  // Which mode `ade` belongs to; none yet.
   double ade = 0.0;
   size_t ki = 0;
@@ -157,6 +158,10 @@ absl::StatusOr<TargetMetrics> ComputeTargetMetrics(const MultiModalPrediction& p
     probability_sum += prediction.probabilities[m];
     all_interaction_miss =
         all_interaction_miss && InteractionModeMisses(mode.back(), gt_last, final_state);
+    some_mode_on_path =
+        some_mode_on_path ||
+        std::abs(ErrorInHeadingFrame(mode.back(), gt_last, final_state.heading_rad).lateral_m) <=
+            kInteractionLateralThresholdM;
 
     const size_t used = m + 1;
     // Every K not yet emitted is >= used (ks increase), so emit those equal to
@@ -183,6 +188,7 @@ absl::StatusOr<TargetMetrics> ComputeTargetMetrics(const MultiModalPrediction& p
       const double q = 1.0 - r.best_probability;
       r.brier_min_fde = best_fde + q * q;
       r.interaction_miss = all_interaction_miss;
+      r.interaction_longitudinal_miss = all_interaction_miss && some_mode_on_path;
       r.fewer_modes_than_k = used < r.k;
       out.by_k.push_back(r);
       ++ki;
@@ -219,6 +225,7 @@ void MetricsAccumulator::AddTo(Group& group, const TargetMetrics& metrics) const
     s.miss.Add(m.miss ? 1.0 : 0.0);
     s.brier_min_fde.Add(m.brier_min_fde);
     s.interaction_miss.Add(m.interaction_miss ? 1.0 : 0.0);
+    s.interaction_longitudinal_miss.Add(m.interaction_longitudinal_miss ? 1.0 : 0.0);
     if (m.fewer_modes_than_k) ++s.fewer_modes;
   }
 }
@@ -268,7 +275,8 @@ MetricsRow MetricsAccumulator::RowOf(const std::string& name, const Group& group
     mean.k = ks_[i];
     if (group.targets == 0 || i >= group.by_k.size()) {
       mean.min_ade = mean.min_fde = mean.miss_rate = mean.brier_min_fde =
-          mean.interaction_miss_rate = nan;
+          mean.interaction_miss_rate = mean.interaction_longitudinal_miss_rate =
+              mean.interaction_lateral_miss_rate = nan;
     } else {
       const KSums& s = group.by_k[i];
       mean.min_ade = s.min_ade.Value() / n;
@@ -276,6 +284,9 @@ MetricsRow MetricsAccumulator::RowOf(const std::string& name, const Group& group
       mean.miss_rate = s.miss.Value() / n;
       mean.brier_min_fde = s.brier_min_fde.Value() / n;
       mean.interaction_miss_rate = s.interaction_miss.Value() / n;
+      mean.interaction_longitudinal_miss_rate = s.interaction_longitudinal_miss.Value() / n;
+      mean.interaction_lateral_miss_rate =
+          (s.interaction_miss.Value() - s.interaction_longitudinal_miss.Value()) / n;
       mean.targets_with_fewer_modes = s.fewer_modes;
     }
     row.by_k.push_back(mean);
@@ -352,6 +363,26 @@ std::string MetricsAccumulator::ToMarkdown(std::string_view row_label) const {
   return out;
 }
 
+std::string MetricsAccumulator::MissSplitMarkdown(std::string_view row_label) const {
+  if (ks_.empty()) return "";
+  const size_t kmax = ks_.back();
+  std::string out = absl::StrFormat(
+      "| %s | targets | INTERACTION MR%d | lateral | longitudinal | longitudinal share |\n"
+      "| --- | ---: | ---: | ---: | ---: | ---: |\n",
+      MarkdownText(std::string(row_label)), kmax);
+  for (const MetricsRow& row : Rows()) {
+    const MeanMetricsAtK& m = row.by_k.back();
+    const double share = m.interaction_miss_rate > 0.0
+                             ? m.interaction_longitudinal_miss_rate / m.interaction_miss_rate
+                             : std::numeric_limits<double>::quiet_NaN();
+    out += absl::StrFormat("| %s | %d | %s | %s | %s | %s |\n", MarkdownText(row.name),
+                           row.targets, Cell(m.interaction_miss_rate),
+                           Cell(m.interaction_lateral_miss_rate),
+                           Cell(m.interaction_longitudinal_miss_rate), Cell(share));
+  }
+  return out;
+}
+
 std::string MetricsAccumulator::ToJson() const {
   using Json = nlohmann::ordered_json;
   // JSON has no NaN; an empty row's means are null.
@@ -374,6 +405,8 @@ std::string MetricsAccumulator::ToJson() const {
       e["MR"] = number(m.miss_rate);
       e["brier_minFDE"] = number(m.brier_min_fde);
       e["interaction_MR"] = number(m.interaction_miss_rate);
+      e["interaction_MR_lateral"] = number(m.interaction_lateral_miss_rate);
+      e["interaction_MR_longitudinal"] = number(m.interaction_longitudinal_miss_rate);
       e["targets_with_fewer_modes"] = m.targets_with_fewer_modes;
       by_k.push_back(std::move(e));
     }

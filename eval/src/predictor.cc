@@ -2,11 +2,11 @@
 
 namespace lanercnn::eval {
 
-scenes::Window PastOnly(const scenes::Window& window) {
-  scenes::Window w = window;
-  for (scenes::WindowTrack& t : w.tracks) {
+input::Window PastOnly(const input::Window& window) {
+  input::Window w = window;
+  for (input::WindowTrack& t : w.tracks) {
     for (size_t i = static_cast<size_t>(w.past_steps); i < t.steps.size(); ++i) {
-      t.steps[i] = scenes::GridState{};
+      t.steps[i] = input::GridState{};
     }
   }
   return w;

@@ -174,18 +174,18 @@ struct BoxAccumulator {
   }
 };
 
-Point2 XY(const scenes::GridState& s) { return {s.x, s.y}; }
+Point2 XY(const input::GridState& s) { return {s.x, s.y}; }
 
 // The present state of a track, when the window's bookkeeping is consistent.
-const scenes::GridState* PresentOf(const scenes::Window& w, const scenes::WindowTrack& t) {
+const input::GridState* PresentOf(const input::Window& w, const input::WindowTrack& t) {
   const int i = w.past_steps - 1;
   if (i < 0 || static_cast<size_t>(i) >= t.steps.size()) return nullptr;
-  const scenes::GridState& s = t.steps[static_cast<size_t>(i)];
+  const input::GridState& s = t.steps[static_cast<size_t>(i)];
   return s.valid && Finite(XY(s)) ? &s : nullptr;
 }
 
 // Indices of valid, in-range targets in window order, each once.
-std::vector<int> TargetTracks(const scenes::Window& w) {
+std::vector<int> TargetTracks(const input::Window& w) {
   std::vector<int> out;
   for (int i : w.target_indices) {
     if (i < 0 || static_cast<size_t>(i) >= w.tracks.size()) {
@@ -417,20 +417,20 @@ struct Dims {
   double width;
 };
 
-Dims DefaultDims(scenes::ActorType t) {
+Dims DefaultDims(input::ActorType t) {
   switch (t) {
-    case scenes::ActorType::kPedestrian: return {0.7, 0.7};
-    case scenes::ActorType::kCyclist: return {1.8, 0.7};
-    case scenes::ActorType::kMotorcyclist: return {2.2, 0.9};
-    case scenes::ActorType::kBus: return {12.0, 2.6};
-    case scenes::ActorType::kTruck: return {8.0, 2.5};
-    case scenes::ActorType::kVehicle:
-    case scenes::ActorType::kUnknown: break;
+    case input::ActorType::kPedestrian: return {0.7, 0.7};
+    case input::ActorType::kCyclist: return {1.8, 0.7};
+    case input::ActorType::kMotorcyclist: return {2.2, 0.9};
+    case input::ActorType::kBus: return {12.0, 2.6};
+    case input::ActorType::kTruck: return {8.0, 2.5};
+    case input::ActorType::kVehicle:
+    case input::ActorType::kUnknown: break;
   }
   return {4.5, 1.8};
 }
 
-Dims DimsOf(const scenes::WindowTrack& t) {
+Dims DimsOf(const input::WindowTrack& t) {
   Dims d = DefaultDims(t.type);
   if (t.length && Finite(*t.length) && *t.length > 0.05 && *t.length < 100) d.length = *t.length;
   if (t.width && Finite(*t.width) && *t.width > 0.05 && *t.width < 20) d.width = *t.width;
@@ -439,15 +439,15 @@ Dims DimsOf(const scenes::WindowTrack& t) {
 
 // Heading at the present: the state's own, else its velocity's direction,
 // else the last displacement of at least 0.3 m (a parked car keeps 0).
-double HeadingOf(const scenes::Window& w, const scenes::WindowTrack& t) {
-  const scenes::GridState* s = PresentOf(w, t);
+double HeadingOf(const input::Window& w, const input::WindowTrack& t) {
+  const input::GridState* s = PresentOf(w, t);
   if (s == nullptr) return 0.0;
   if (s->heading && Finite(*s->heading)) return *s->heading;
   if (s->vx && s->vy && Finite(*s->vx) && Finite(*s->vy) && std::hypot(*s->vx, *s->vy) > 0.5) {
     return std::atan2(*s->vy, *s->vx);
   }
   for (int i = w.past_steps - 2; i >= 0; --i) {
-    const scenes::GridState& e = t.steps[static_cast<size_t>(i)];
+    const input::GridState& e = t.steps[static_cast<size_t>(i)];
     if (!e.valid || !Finite(XY(e))) continue;
     if (Dist(XY(e), XY(*s)) >= 0.3) return std::atan2(s->y - e.y, s->x - e.x);
   }
@@ -462,13 +462,13 @@ Polyline BoxCorners(Point2 c, double heading, Dims d) {
 }
 
 // Runs of consecutive valid steps in [from, to) as polylines.
-std::vector<Polyline> ValidRuns(const scenes::WindowTrack& t, int from, int to) {
+std::vector<Polyline> ValidRuns(const input::WindowTrack& t, int from, int to) {
   std::vector<Polyline> runs;
   Polyline cur;
   from = std::max(from, 0);
   to = std::min(to, static_cast<int>(t.steps.size()));
   for (int i = from; i < to; ++i) {
-    const scenes::GridState& s = t.steps[static_cast<size_t>(i)];
+    const input::GridState& s = t.steps[static_cast<size_t>(i)];
     if (s.valid && Finite(XY(s))) {
       cur.push_back(XY(s));
     } else if (!cur.empty()) {
@@ -575,7 +575,7 @@ std::string Plural(size_t n, const std::string& one, const std::string& many) {
 
 }  // namespace
 
-RenderView ComputeRenderView(const scenes::Window& window,
+RenderView ComputeRenderView(const input::Window& window,
                              const std::vector<MultiModalPrediction>& predictions,
                              const RenderOptions& options) {
   const Sanitized o = Sanitize(options);
@@ -650,7 +650,7 @@ RenderView ComputeRenderView(const scenes::Window& window,
   return view;
 }
 
-std::string RenderWindowSvg(const scenes::Window& window, const mapdb::RegionGraph* lanes_or_null,
+std::string RenderWindowSvg(const input::Window& window, const mapdb::RegionGraph* lanes_or_null,
                             const mapdb::LaneGraph* full_lanes_or_null,
                             const std::vector<MultiModalPrediction>& predictions,
                             const RenderOptions& options) {
@@ -744,8 +744,8 @@ std::string RenderWindowSvg(const scenes::Window& window, const mapdb::RegionGra
     absl::StrAppend(&out, "<g class=\"context\">\n");
     for (size_t i = 0; i < window.tracks.size(); ++i) {
       if (is_target[i]) continue;
-      const scenes::WindowTrack& t = window.tracks[i];
-      const scenes::GridState* s = PresentOf(window, t);
+      const input::WindowTrack& t = window.tracks[i];
+      const input::GridState* s = PresentOf(window, t);
       if (s == nullptr) continue;
       for (const Polyline& run : ValidRuns(t, window.past_steps - 1 - kContextTailSteps,
                                            window.past_steps)) {
@@ -758,7 +758,7 @@ std::string RenderWindowSvg(const scenes::Window& window, const mapdb::RegionGra
                       w.Points(BoxCorners(XY(*s), HeadingOf(window, t), DimsOf(t))), "\" fill=\"",
                       kContextFill, "\" stroke=\"", kContextStroke,
                       "\" stroke-width=\"1\"><title>", Escape(t.id), " (",
-                      Escape(scenes::ActorTypeName(t.type)), ")</title></polygon>\n");
+                      Escape(input::ActorTypeName(t.type)), ")</title></polygon>\n");
     }
     absl::StrAppend(&out, "</g>\n");
   }
@@ -768,7 +768,7 @@ std::string RenderWindowSvg(const scenes::Window& window, const mapdb::RegionGra
   absl::StrAppend(&out, "<g class=\"ground-truths\">\n");
   for (int ti : targets) {
     if (ti < 0) continue;
-    const scenes::WindowTrack& t = window.tracks[static_cast<size_t>(ti)];
+    const input::WindowTrack& t = window.tracks[static_cast<size_t>(ti)];
     const int present = window.past_steps - 1;
     // Start at the present (when valid) so the dashes join the history.
     for (const Polyline& run :
@@ -794,7 +794,7 @@ std::string RenderWindowSvg(const scenes::Window& window, const mapdb::RegionGra
   absl::StrAppend(&out, "<g class=\"predictions\">\n");
   for (size_t k = 0; k < targets.size() && k < predictions.size(); ++k) {
     if (targets[k] < 0) continue;
-    const scenes::WindowTrack& t = window.tracks[static_cast<size_t>(targets[k])];
+    const input::WindowTrack& t = window.tracks[static_cast<size_t>(targets[k])];
     const MultiModalPrediction& pred = predictions[k];
     const size_t m = pred.modes.size();
     std::vector<double> p(m, 0.0);
@@ -812,7 +812,7 @@ std::string RenderWindowSvg(const scenes::Window& window, const mapdb::RegionGra
     std::vector<size_t> rank(m);
     for (size_t j = 0; j < m; ++j) rank[j] = j;
     std::stable_sort(rank.begin(), rank.end(), [&](size_t a, size_t b) { return p[a] > p[b]; });
-    const scenes::GridState* present = PresentOf(window, t);
+    const input::GridState* present = PresentOf(window, t);
     // Least likely first, so the best mode is drawn on top.
     for (size_t r = m; r-- > 0;) {
       const size_t j = rank[r];
@@ -853,7 +853,7 @@ std::string RenderWindowSvg(const scenes::Window& window, const mapdb::RegionGra
   std::vector<TargetLabel> target_labels;
   for (int ti : targets) {
     if (ti < 0) continue;
-    const scenes::WindowTrack& t = window.tracks[static_cast<size_t>(ti)];
+    const input::WindowTrack& t = window.tracks[static_cast<size_t>(ti)];
     for (const Polyline& run : ValidRuns(t, 0, window.past_steps)) {
       w.Line("target-past", run,
              absl::StrCat(" fill=\"none\" stroke=\"", kPast,
@@ -867,13 +867,13 @@ std::string RenderWindowSvg(const scenes::Window& window, const mapdb::RegionGra
       }
       absl::StrAppend(&out, "</g>\n");
     }
-    const scenes::GridState* s = PresentOf(window, t);
+    const input::GridState* s = PresentOf(window, t);
     if (s == nullptr) continue;
     const Polyline corners = BoxCorners(XY(*s), HeadingOf(window, t), DimsOf(t));
     absl::StrAppend(&out, "<polygon class=\"target-box\" points=\"", w.Points(corners),
                     "\" fill=\"", kTargetFill, "\" stroke=\"", kTargetStroke,
                     "\" stroke-width=\"1.2\" stroke-linejoin=\"round\"><title>", Escape(t.id), " (",
-                    Escape(scenes::ActorTypeName(t.type)), ")</title></polygon>\n");
+                    Escape(input::ActorTypeName(t.type)), ")</title></polygon>\n");
     // A tick at the front edge, so the heading reads at a glance.
     const Point2 front{(corners[0].x + corners[3].x) / 2, (corners[0].y + corners[3].y) / 2};
     const Point2 c = XY(*s);

@@ -182,7 +182,7 @@ int RunEvaluation(const RunArgs& args, const std::string& command_line) {
   int rendered = 0;
   std::unique_ptr<mapdb::MapStore> render_store;
   const auto render_dir = std::filesystem::path(args.out) / "render";
-  options.on_window = [&](const scenes::Window& window,
+  options.on_window = [&](const input::Window& window,
                           const std::vector<MultiModalPrediction>& predictions) {
     const bool wanted = named.count(window.id) > 0 || rendered < args.render;
     if (!wanted) return;
@@ -218,7 +218,11 @@ int RunEvaluation(const RunArgs& args, const std::string& command_line) {
       "stationary: under 2 m of travel; windows: those with a target of the row, so a window "
       "counts in each of its rows):\n\n" +
       result->by_manoeuvre.ToMarkdown("manoeuvre") + "\nBy actor type:\n\n" +
-      result->by_actor_type.ToMarkdown("actor type");
+      result->by_actor_type.ToMarkdown("actor type") +
+      "\nINTERACTION misses by kind (lateral: no mode within 1 m of the path laterally; "
+      "longitudinal: a mode on the path, none within the speed-scaled distance along it), by "
+      "manoeuvre:\n\n" +
+      result->by_manoeuvre.MissSplitMarkdown("manoeuvre");
   std::cout << markdown;
   std::printf("\n%lld recordings, %lld windows, %lld targets in %.1f s (%.1f windows/s); reads: %s\n",
               static_cast<long long>(result->recordings), static_cast<long long>(result->windows),

@@ -5,7 +5,6 @@
 #include "geo_projector.h"
 
 #include <GeographicLib/Constants.hpp>
-#include <GeographicLib/LocalCartesian.hpp>
 #include <GeographicLib/MGRS.hpp>
 #include <GeographicLib/TransverseMercatorExact.hpp>
 #include <GeographicLib/UTMUPS.hpp>
@@ -169,88 +168,32 @@ absl::StatusOr<GeoProjector> GeoProjector::Create(const MapFrame& frame) {
     return absl::InvalidArgumentError(
         absl::StrFormat("frame kind '%s' is not a GeographicLib projector", frame.kind));
   }
-  if (frame.kind != "mgrs" && (!frame.origin_lat || !frame.origin_lon)) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("frame %s has no origin lat/lon", frame.kind));
-  }
-  if (frame.kind == "mgrs" && (frame.utm_zone < 1 || frame.utm_zone > 60)) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("frame mgrs has UTM zone %d, not 1..60", frame.utm_zone));
-  }
-  return GeoProjector(frame);
+  auto kind = lanercnn::geo::ParseFrameKind(frame.kind);
+  if (!kind.ok()) return kind.status();
+  lanercnn::geo::FrameSpec spec;
+  spec.kind = *kind;
+  spec.utm_zone = frame.utm_zone;
+  spec.utm_north = frame.utm_north;
+  spec.origin_x = frame.origin_x;
+  spec.origin_y = frame.origin_y;
+  spec.origin_lat = frame.origin_lat;
+  spec.origin_lon = frame.origin_lon;
+  spec.origin_alt = frame.origin_alt;
+  auto local = lanercnn::geo::LocalFrame::Create(spec);
+  if (!local.ok()) return local.status();
+  return GeoProjector(std::move(*local));
 }
 
 absl::StatusOr<Point2> GeoProjector::Forward(double lat_deg, double lon_deg) const {
-  try {
-    if (frame_.kind == "mgrs") {
-      int zone = 0;
-      bool north = true;
-      double x = 0.0;
-      double y = 0.0;
-      // Every point in the grid's zone (setzone), so a map that crosses a
-      // zone or square boundary stays continuous (Autoware's fmod would wrap).
-      GeographicLib::UTMUPS::Forward(lat_deg, lon_deg, zone, north, x, y, frame_.utm_zone);
-      if (north != frame_.utm_north) {
-        GeographicLib::UTMUPS::Transfer(zone, north, x, y, frame_.utm_zone, frame_.utm_north, x,
-                                        y, zone);
-      }
-      return Point2{x - frame_.origin_x, y - frame_.origin_y};
-    }
-    if (frame_.kind == "local_cartesian") {
-      const GeographicLib::LocalCartesian lc(*frame_.origin_lat, *frame_.origin_lon,
-                                             frame_.origin_alt.value_or(0.0));
-      double x = 0.0;
-      double y = 0.0;
-      double z = 0.0;
-      lc.Forward(lat_deg, lon_deg, frame_.origin_alt.value_or(0.0), x, y, z);
-      return Point2{x, y};
-    }
-    double x = 0.0;
-    double y = 0.0;
-    GeographicLib::TransverseMercatorExact::UTM().Forward(*frame_.origin_lon, lat_deg, lon_deg, x,
-                                                          y);
-    return Point2{x - frame_.origin_x, y - frame_.origin_y};
-  } catch (const GeographicLib::GeographicErr& e) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "cannot project lat %.9g lon %.9g with %s: %s", lat_deg, lon_deg, frame_.kind, e.what()));
-  }
+  auto p = frame_.FromWgs84({lat_deg, lon_deg});
+  if (!p.ok()) return p.status();
+  return Point2{p->x, p->y};
 }
 
 absl::StatusOr<LatLon> GeoProjector::Inverse(const Point2& local) const {
-  try {
-    double lat = 0.0;
-    double lon = 0.0;
-    if (frame_.kind == "mgrs") {
-      GeographicLib::UTMUPS::Reverse(frame_.utm_zone, frame_.utm_north, local.x + frame_.origin_x,
-                                     local.y + frame_.origin_y, lat, lon);
-    } else if (frame_.kind == "local_cartesian") {
-      // Forward dropped z; find the z at which (x, y, z) lies at the origin's
-      // height (where Forward put every node). z is -d^2 / 2R to first order
-      // and the fixed point converges by a factor ~d/R per step.
-      const double h0 = frame_.origin_alt.value_or(0.0);
-      const GeographicLib::LocalCartesian lc(*frame_.origin_lat, *frame_.origin_lon, h0);
-      double z = 0.0;
-      double h = 0.0;
-      for (int i = 0; i < 8; ++i) {
-        lc.Reverse(local.x, local.y, z, lat, lon, h);
-        if (std::abs(h - h0) < 1e-9) break;
-        double x = 0.0;
-        double y = 0.0;
-        lc.Forward(lat, lon, h0, x, y, z);
-      }
-    } else {
-      GeographicLib::TransverseMercatorExact::UTM().Reverse(
-          *frame_.origin_lon, local.x + frame_.origin_x, local.y + frame_.origin_y, lat, lon);
-    }
-    if (!std::isfinite(lat) || !std::isfinite(lon)) {
-      return absl::InvalidArgumentError(absl::StrFormat(
-          "cannot invert x %.10g y %.10g from %s", local.x, local.y, frame_.kind));
-    }
-    return LatLon{lat, lon};
-  } catch (const GeographicLib::GeographicErr& e) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "cannot invert x %.10g y %.10g from %s: %s", local.x, local.y, frame_.kind, e.what()));
-  }
+  auto ll = frame_.ToWgs84({local.x, local.y});
+  if (!ll.ok()) return ll.status();
+  return LatLon{ll->lat, ll->lon};
 }
 
 }  // namespace lanercnn::mapdb::geo

@@ -1,6 +1,8 @@
 // GeographicLib-backed projectors for Lanelet2 maps: Autoware's MGRS,
 // LocalCartesian and TransverseMercator frames (UTM stays on PROJ,
-// lanelet2_utm.h, so existing UTM maps keep their exact coordinates).
+// lanelet2_utm.h, so existing UTM maps keep their exact coordinates). The
+// formulas are geo::LocalFrame's (lanercnn/geo/local_frame.h), the ones the
+// client uses to put forecasts on WGS84; this file makes the frames.
 //
 // Private to mapdb. Promises: nothing here throws (GeographicLib's
 // GeographicErr is caught and returned as InvalidArgument naming the point or
@@ -14,6 +16,7 @@
 
 #include "absl/status/statusor.h"
 #include "lanelet2_utm.h"
+#include "lanercnn/geo/local_frame.h"
 #include "lanercnn/mapdb/importer.h"
 #include "lanercnn/mapdb/lane_graph.h"
 
@@ -48,8 +51,8 @@ class GeoProjector {
   absl::StatusOr<LatLon> Inverse(const Point2& local) const;
 
  private:
-  explicit GeoProjector(MapFrame frame) : frame_(std::move(frame)) {}
-  MapFrame frame_;
+  explicit GeoProjector(lanercnn::geo::LocalFrame frame) : frame_(std::move(frame)) {}
+  lanercnn::geo::LocalFrame frame_;
 };
 
 }  // namespace lanercnn::mapdb::geo

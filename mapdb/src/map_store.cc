@@ -20,6 +20,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "sqlite_util.h"
 
 namespace lanercnn::mapdb {
@@ -29,6 +30,26 @@ using sqlite::Statement;
 
 namespace {
 
+// The `maps` table of schema 2: one row per held version. Shared by the schema
+// and the migration from schema 1, which rebuilds the table to this shape.
+#define LANERCNN_MAPS_TABLE_COLUMNS "(" \
+  "map_key        INTEGER PRIMARY KEY AUTOINCREMENT," \
+  "map_id         TEXT NOT NULL," \
+  "version        INTEGER NOT NULL," \
+  "format         TEXT NOT NULL," \
+  "source_name    TEXT NOT NULL," \
+  "source_sha256  TEXT NOT NULL," \
+  "frame_json     TEXT NOT NULL," \
+  "min_x REAL NOT NULL, min_y REAL NOT NULL, max_x REAL NOT NULL, max_y REAL NOT NULL," \
+  "lane_count              INTEGER NOT NULL," \
+  "segment_count           INTEGER NOT NULL," \
+  "relation_count          INTEGER NOT NULL," \
+  "inferred_relation_count INTEGER NOT NULL," \
+  "warnings_json  TEXT NOT NULL," \
+  "ingested_at    TEXT NOT NULL," \
+  "ingest_seconds REAL NOT NULL," \
+  "UNIQUE(map_id, version))"
+
 constexpr char kSchema[] = R"sql(
 CREATE TABLE IF NOT EXISTS schema_info(
   key   TEXT PRIMARY KEY,
@@ -36,22 +57,7 @@ CREATE TABLE IF NOT EXISTS schema_info(
 CREATE TABLE IF NOT EXISTS map_versions(
   map_id       TEXT PRIMARY KEY,
   last_version INTEGER NOT NULL);
-CREATE TABLE IF NOT EXISTS maps(
-  map_key        INTEGER PRIMARY KEY AUTOINCREMENT,
-  map_id         TEXT NOT NULL UNIQUE,
-  version        INTEGER NOT NULL,
-  format         TEXT NOT NULL,
-  source_name    TEXT NOT NULL,
-  source_sha256  TEXT NOT NULL,
-  frame_json     TEXT NOT NULL,
-  min_x REAL NOT NULL, min_y REAL NOT NULL, max_x REAL NOT NULL, max_y REAL NOT NULL,
-  lane_count              INTEGER NOT NULL,
-  segment_count           INTEGER NOT NULL,
-  relation_count          INTEGER NOT NULL,
-  inferred_relation_count INTEGER NOT NULL,
-  warnings_json  TEXT NOT NULL,
-  ingested_at    TEXT NOT NULL,
-  ingest_seconds REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS maps)sql" LANERCNN_MAPS_TABLE_COLUMNS R"sql(;
 CREATE TABLE IF NOT EXISTS lanes(
   lane_key        INTEGER PRIMARY KEY,  -- (map_key << 32) | lane_index
   map_key         INTEGER NOT NULL REFERENCES maps(map_key) ON DELETE CASCADE,
@@ -88,6 +94,25 @@ CREATE INDEX IF NOT EXISTS segments_by_map ON segments(map_key);
 CREATE VIRTUAL TABLE IF NOT EXISTS rtree_segments USING rtree(
   id, min_map, max_map, min_x, max_x, min_y, max_y);
 )sql";
+
+// Schema 1 -> 2: `maps` was unique on map_id alone. SQLite cannot drop a
+// constraint, so the table is rebuilt (SQLite's documented procedure, run with
+// foreign keys off so that dropping the old table cascades nothing; lanes,
+// relations and segments keep referring to `maps` by name, and by the same
+// map_key values). The R*Tree is keyed by map_key and needs no change.
+constexpr char kMigrateV1ToV2[] = "CREATE TABLE maps_v2" LANERCNN_MAPS_TABLE_COLUMNS R"sql(;
+INSERT INTO maps_v2(map_key, map_id, version, format, source_name, source_sha256, frame_json,
+  min_x, min_y, max_x, max_y, lane_count, segment_count, relation_count,
+  inferred_relation_count, warnings_json, ingested_at, ingest_seconds)
+SELECT map_key, map_id, version, format, source_name, source_sha256, frame_json,
+  min_x, min_y, max_x, max_y, lane_count, segment_count, relation_count,
+  inferred_relation_count, warnings_json, ingested_at, ingest_seconds FROM maps;
+DROP TABLE maps;
+ALTER TABLE maps_v2 RENAME TO maps;
+UPDATE schema_info SET value = '2' WHERE key = 'schema_version';
+)sql";
+static_assert(kSchemaVersion == 2, "write the migration to the new schema version");
+#undef LANERCNN_MAPS_TABLE_COLUMNS
 
 int64_t Key(int64_t map_key, int64_t index) { return (map_key << 32) | index; }
 
@@ -379,6 +404,35 @@ absl::Status MapStore::Seal() {
   return absl::OkStatus();
 }
 
+namespace {
+
+// The schema_version of an existing store; "" when the file has no schema_info
+// table yet (a new store).
+template <typename Conn>
+absl::StatusOr<std::string> ReadSchemaVersion(Conn& c) {
+  LANERCNN_ASSIGN_OR_RETURN(table, c->Get(
+      "SELECT count(*) FROM sqlite_master WHERE type = 'table' AND name = 'schema_info'"));
+  LANERCNN_ASSIGN_OR_RETURN(has_table, table->Step());
+  const bool exists = has_table && table->Int(0) != 0;
+  table->Reset();  // A statement left on a row would block the migration's DROP TABLE.
+  if (!exists) return std::string();
+  LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get(
+      "SELECT value FROM schema_info WHERE key = 'schema_version'"));
+  LANERCNN_ASSIGN_OR_RETURN(row, stmt->Step());
+  std::string version = row ? stmt->Text(0) : std::string();
+  stmt->Reset();
+  return version;
+}
+
+absl::Status UnknownSchema(const std::string& path, const std::string& version) {
+  return absl::FailedPreconditionError(absl::StrFormat(
+      "%s has schema version %s; this build reads versions 1 and %d (a version-1 store is "
+      "migrated when opened writable)",
+      path, version, kSchemaVersion));
+}
+
+}  // namespace
+
 absl::StatusOr<std::unique_ptr<MapStore>> MapStore::Open(const std::string& path,
                                                          Options options) {
   auto store = std::unique_ptr<MapStore>(new MapStore(path, options));
@@ -398,18 +452,47 @@ absl::StatusOr<std::unique_ptr<MapStore>> MapStore::Open(const std::string& path
     }
     store->release_ = release.string();
   }
+  if (options.keep_versions < 1) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "map store %s: keep_versions must be >= 1 (got %d)", path, options.keep_versions));
+  }
   LANERCNN_ASSIGN_OR_RETURN(c, Connection::Open(path, options, store->release_));
   if (!options.read_only) {
     LANERCNN_RETURN_IF_ERROR(Exec(c->db(), "PRAGMA journal_mode = WAL"));
     LANERCNN_RETURN_IF_ERROR(Exec(c->db(), "PRAGMA synchronous = NORMAL"));
+    // The migration rebuilds `maps`; with foreign keys on, dropping the old
+    // table would cascade into every lane. (The pragma is a no-op inside a
+    // transaction, hence here.)
+    LANERCNN_RETURN_IF_ERROR(Exec(c->db(), "PRAGMA foreign_keys = OFF"));
     Transaction tx(c->db());
     LANERCNN_RETURN_IF_ERROR(tx.Begin(true));
+    // Read inside the write transaction: two writers opening a version-1
+    // store at once migrate it once.
+    LANERCNN_ASSIGN_OR_RETURN(stored, ReadSchemaVersion(c));
+    if (stored == "1") {
+      if (absl::Status s = Exec(c->db(), kMigrateV1ToV2); !s.ok()) {
+        return absl::Status(s.code(), absl::StrFormat(
+            "map store %s: migrating schema version 1 to %d failed, the store is unchanged: %s",
+            path, kSchemaVersion, sqlite3_errmsg(c->db())));
+      }
+      LANERCNN_ASSIGN_OR_RETURN(fk, c->Get("PRAGMA foreign_key_check"));
+      LANERCNN_ASSIGN_OR_RETURN(dangling, fk->Step());
+      if (dangling) {
+        return absl::DataLossError(absl::StrFormat(
+            "map store %s: migrating schema version 1 to %d found table %s row %d referring to "
+            "a missing map; the store is unchanged (lanercnn-map validate --db %s)",
+            path, kSchemaVersion, fk->Text(0), fk->Int(1), path));
+      }
+    } else if (!stored.empty() && stored != std::to_string(kSchemaVersion)) {
+      return UnknownSchema(path, stored);
+    }
     LANERCNN_RETURN_IF_ERROR(Exec(c->db(), kSchema));
     LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get("INSERT OR IGNORE INTO schema_info(key, value) "
                                            "VALUES('schema_version', ?1)"));
     stmt->Bind(1, std::to_string(kSchemaVersion));
     LANERCNN_RETURN_IF_ERROR(stmt->Run());
     LANERCNN_RETURN_IF_ERROR(tx.Commit());
+    LANERCNN_RETURN_IF_ERROR(Exec(c->db(), "PRAGMA foreign_keys = ON"));
   }
   {
     auto stmt = c->Get("SELECT value FROM schema_info WHERE key = 'schema_version'");
@@ -420,11 +503,13 @@ absl::StatusOr<std::unique_ptr<MapStore>> MapStore::Open(const std::string& path
     LANERCNN_ASSIGN_OR_RETURN(row, (*stmt)->Step());
     if (!row) return absl::FailedPreconditionError(absl::StrFormat("%s has no schema version", path));
     const std::string version = (*stmt)->Text(0);
-    if (version != std::to_string(kSchemaVersion)) {
-      return absl::FailedPreconditionError(absl::StrFormat(
-          "%s has schema version %s; this build reads version %d", path, version, kSchemaVersion));
+    // Version 1 is read as it is: every query of this build also reads its
+    // layout (one version per id).
+    if (version != std::to_string(kSchemaVersion) && !(options.read_only && version == "1")) {
+      return UnknownSchema(path, version);
     }
   }
+  c->ResetAll();  // No statement of the setup may keep a read snapshot open.
   store->pool_.push_back(std::move(c));
   if (!store->release_.empty()) {
     for (int i = 1; i < std::max(options.max_connections, 1); ++i) {
@@ -433,6 +518,11 @@ absl::StatusOr<std::unique_ptr<MapStore>> MapStore::Open(const std::string& path
     }
   }
   return store;
+}
+
+absl::Status MapStore::RefuseReadOnly() const {
+  if (!options_.read_only) return absl::OkStatus();
+  return absl::FailedPreconditionError(absl::StrFormat("map store %s is open read-only", path_));
 }
 
 absl::StatusOr<MapStore::Lease> MapStore::Borrow() {
@@ -509,27 +599,82 @@ LaneAttributes ReadLaneAttributes(const Statement& s, int first) {
   return a;
 }
 
-// map_key and MapInfo of `map_id`, NotFound when absent.
+absl::Status CheckVersion(std::string_view map_id, std::optional<int64_t> version) {
+  if (version && *version < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("map '%s': version must be >= 1 (got %d)", map_id, *version));
+  }
+  return absl::OkStatus();
+}
+
+// The held versions of `map_id`, newest first.
 template <typename Conn>
-absl::StatusOr<std::pair<int64_t, MapInfo>> FindMap(Conn& c, std::string_view map_id) {
-  LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get(LANERCNN_SELECT_MAP_COLUMNS " WHERE map_id = ?1"));
+absl::StatusOr<std::vector<int64_t>> HeldVersions(Conn& c, std::string_view map_id) {
+  LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get(
+      "SELECT version FROM maps WHERE map_id = ?1 ORDER BY version DESC"));
+  stmt->Bind(1, map_id);
+  std::vector<int64_t> versions;
+  while (true) {
+    LANERCNN_ASSIGN_OR_RETURN(row, stmt->Step());
+    if (!row) break;
+    versions.push_back(stmt->Int(0));
+  }
+  return versions;
+}
+
+// map_key and MapInfo of `map_id` at `version` (unset: the latest held),
+// NotFound when not held (the message says which versions are).
+template <typename Conn>
+absl::StatusOr<std::pair<int64_t, MapInfo>> FindMap(Conn& c, std::string_view map_id,
+                                                    std::optional<int64_t> version) {
+  Statement* stmt = nullptr;
+  if (version) {
+    LANERCNN_ASSIGN_OR_RETURN(pinned, c->Get(
+        LANERCNN_SELECT_MAP_COLUMNS " WHERE map_id = ?1 AND version = ?2"));
+    pinned->Bind(2, *version);
+    stmt = pinned;
+  } else {
+    LANERCNN_ASSIGN_OR_RETURN(latest, c->Get(
+        LANERCNN_SELECT_MAP_COLUMNS " WHERE map_id = ?1 ORDER BY version DESC LIMIT 1"));
+    stmt = latest;
+  }
   stmt->Bind(1, map_id);
   LANERCNN_ASSIGN_OR_RETURN(row, stmt->Step());
-  if (!row) return absl::NotFoundError(absl::StrFormat("no map with id '%s'", map_id));
-  return std::make_pair(stmt->Int(0), ReadMapInfo(*stmt));
+  if (row) return std::make_pair(stmt->Int(0), ReadMapInfo(*stmt));
+  LANERCNN_ASSIGN_OR_RETURN(held, HeldVersions(c, map_id));
+  if (held.empty()) return absl::NotFoundError(absl::StrFormat("no map with id '%s'", map_id));
+  return absl::NotFoundError(absl::StrFormat("map '%s' has no version %d (it holds %s)", map_id,
+                                             *version, absl::StrJoin(held, ", ")));
+}
+
+// Removes one stored version: its R*Tree entries by their map dimension, then
+// its row (lanes, relations and segments cascade). Inside a write transaction.
+template <typename Conn>
+absl::Status DeleteMapRow(Conn& c, int64_t map_key) {
+  LANERCNN_ASSIGN_OR_RETURN(del_rtree, c->Get(
+      "DELETE FROM rtree_segments WHERE min_map >= ?1 AND max_map <= ?1"));
+  del_rtree->Bind(1, static_cast<double>(map_key));
+  LANERCNN_RETURN_IF_ERROR(del_rtree->Run());
+  LANERCNN_ASSIGN_OR_RETURN(del_map, c->Get("DELETE FROM maps WHERE map_key = ?1"));
+  del_map->Bind(1, map_key);
+  return del_map->Run();
 }
 
 }  // namespace
 
 absl::StatusOr<MapInfo> MapStore::Ingest(const IngestRequest& request, const LaneGraph& graph,
-                                         const ProgressFn& progress) {
+                                         const ProgressFn& progress,
+                                         std::vector<int64_t>* pruned_versions) {
   const auto start = std::chrono::steady_clock::now();
   LANERCNN_RETURN_IF_ERROR(ValidateMapId(request.map_id));
-  LANERCNN_RETURN_IF_ERROR(ValidateLaneGraph(graph, request.source_name));
-  if (options_.read_only) {
-    return absl::FailedPreconditionError(
-        absl::StrFormat("map store %s is open read-only", path_));
+  if (request.keep_versions < 0) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "map '%s': keep_versions must be >= 1, or 0 for the store's %d (got %d)", request.map_id,
+        options_.keep_versions, request.keep_versions));
   }
+  const int keep = request.keep_versions > 0 ? request.keep_versions : options_.keep_versions;
+  LANERCNN_RETURN_IF_ERROR(ValidateLaneGraph(graph, request.source_name));
+  LANERCNN_RETURN_IF_ERROR(RefuseReadOnly());
   if (progress) progress("segmenting", 0.0);
   const SegmentedLaneGraph segmented = SegmentLaneGraph(graph, request.segmentation);
   if (segmented.segments.size() >= (1ull << 31)) {
@@ -554,21 +699,6 @@ absl::StatusOr<MapInfo> MapStore::Ingest(const IngestRequest& request, const Lan
     stmt->Bind(1, request.map_id);
     LANERCNN_ASSIGN_OR_RETURN(row, stmt->Step());
     if (row) version = stmt->Int(0) + 1;
-  }
-  {
-    LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get("SELECT map_key FROM maps WHERE map_id = ?1"));
-    stmt->Bind(1, request.map_id);
-    LANERCNN_ASSIGN_OR_RETURN(row, stmt->Step());
-    if (row) {
-      const int64_t old_key = stmt->Int(0);
-      LANERCNN_ASSIGN_OR_RETURN(del_rtree, c->Get(
-          "DELETE FROM rtree_segments WHERE min_map >= ?1 AND max_map <= ?1"));
-      del_rtree->Bind(1, static_cast<double>(old_key));
-      LANERCNN_RETURN_IF_ERROR(del_rtree->Run());
-      LANERCNN_ASSIGN_OR_RETURN(del_map, c->Get("DELETE FROM maps WHERE map_key = ?1"));
-      del_map->Bind(1, old_key);
-      LANERCNN_RETURN_IF_ERROR(del_map->Run());
-    }
   }
   {
     LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get(
@@ -623,6 +753,25 @@ absl::StatusOr<MapInfo> MapStore::Ingest(const IngestRequest& request, const Lan
   if (map_key >= (1 << 24)) {
     // The R*Tree stores the map key as a 32-bit float, exact only below 2^24.
     return absl::ResourceExhaustedError("map store has used up its 2^24 map keys; vacuum it");
+  }
+  // The prune rule: keep the newest keep_versions held versions (the new one
+  // counts), in this transaction, so a failed ingest prunes nothing.
+  std::vector<int64_t> pruned;
+  {
+    LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get(
+        "SELECT map_key, version FROM maps WHERE map_id = ?1 ORDER BY version DESC "
+        "LIMIT -1 OFFSET ?2"));
+    stmt->Bind(1, request.map_id);
+    stmt->Bind(2, static_cast<int64_t>(keep));
+    std::vector<int64_t> keys;
+    while (true) {
+      LANERCNN_ASSIGN_OR_RETURN(row, stmt->Step());
+      if (!row) break;
+      keys.push_back(stmt->Int(0));
+      pruned.push_back(stmt->Int(1));
+    }
+    stmt->Reset();
+    for (int64_t key : keys) LANERCNN_RETURN_IF_ERROR(DeleteMapRow(c, key));
   }
 
   if (progress) progress("writing lanes", 0.1);
@@ -727,13 +876,16 @@ absl::StatusOr<MapInfo> MapStore::Ingest(const IngestRequest& request, const Lan
     LANERCNN_RETURN_IF_ERROR(stmt->Run());
   }
   LANERCNN_RETURN_IF_ERROR(tx.Commit());
+  if (pruned_versions) *pruned_versions = std::move(pruned);
   if (progress) progress("done", 1.0);
   return info;
 }
 
 absl::StatusOr<std::vector<MapInfo>> MapStore::ListMaps() {
   LANERCNN_ASSIGN_OR_RETURN(c, Borrow());
-  LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get(LANERCNN_SELECT_MAP_COLUMNS " ORDER BY map_id"));
+  LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get(
+      LANERCNN_SELECT_MAP_COLUMNS " AS m WHERE version = "
+      "(SELECT max(version) FROM maps WHERE map_id = m.map_id) ORDER BY map_id"));
   std::vector<MapInfo> maps;
   while (true) {
     LANERCNN_ASSIGN_OR_RETURN(row, stmt->Step());
@@ -743,41 +895,77 @@ absl::StatusOr<std::vector<MapInfo>> MapStore::ListMaps() {
   return maps;
 }
 
-#undef LANERCNN_SELECT_MAP_COLUMNS
-
-absl::StatusOr<MapInfo> MapStore::GetMap(std::string_view map_id) {
+absl::StatusOr<std::vector<MapInfo>> MapStore::ListMapVersions(std::string_view map_id) {
   LANERCNN_RETURN_IF_ERROR(ValidateMapId(map_id));
   LANERCNN_ASSIGN_OR_RETURN(c, Borrow());
-  LANERCNN_ASSIGN_OR_RETURN(found, FindMap(c, map_id));
+  LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get(
+      LANERCNN_SELECT_MAP_COLUMNS " WHERE map_id = ?1 ORDER BY version DESC"));
+  stmt->Bind(1, map_id);
+  std::vector<MapInfo> versions;
+  while (true) {
+    LANERCNN_ASSIGN_OR_RETURN(row, stmt->Step());
+    if (!row) break;
+    versions.push_back(ReadMapInfo(*stmt));
+  }
+  if (versions.empty()) return absl::NotFoundError(absl::StrFormat("no map with id '%s'", map_id));
+  return versions;
+}
+
+#undef LANERCNN_SELECT_MAP_COLUMNS
+
+absl::StatusOr<MapInfo> MapStore::GetMap(std::string_view map_id, std::optional<int64_t> version) {
+  LANERCNN_RETURN_IF_ERROR(ValidateMapId(map_id));
+  LANERCNN_RETURN_IF_ERROR(CheckVersion(map_id, version));
+  LANERCNN_ASSIGN_OR_RETURN(c, Borrow());
+  Transaction tx(c->db());  // The row and, when missing, the held versions: one snapshot.
+  LANERCNN_RETURN_IF_ERROR(tx.Begin(false));
+  LANERCNN_ASSIGN_OR_RETURN(found, FindMap(c, map_id, version));
+  LANERCNN_RETURN_IF_ERROR(tx.Commit());
   return found.second;
 }
 
 absl::Status MapStore::DeleteMap(std::string_view map_id) {
   LANERCNN_RETURN_IF_ERROR(ValidateMapId(map_id));
-  if (options_.read_only) {
-    return absl::FailedPreconditionError(
-        absl::StrFormat("map store %s is open read-only", path_));
-  }
+  LANERCNN_RETURN_IF_ERROR(RefuseReadOnly());
   LANERCNN_ASSIGN_OR_RETURN(c, Borrow());
   Transaction tx(c->db());
   LANERCNN_RETURN_IF_ERROR(tx.Begin(true));
-  LANERCNN_ASSIGN_OR_RETURN(found, FindMap(c, map_id));
-  LANERCNN_ASSIGN_OR_RETURN(del_rtree, c->Get(
-      "DELETE FROM rtree_segments WHERE min_map >= ?1 AND max_map <= ?1"));
-  del_rtree->Bind(1, static_cast<double>(found.first));
-  LANERCNN_RETURN_IF_ERROR(del_rtree->Run());
-  LANERCNN_ASSIGN_OR_RETURN(del_map, c->Get("DELETE FROM maps WHERE map_key = ?1"));
-  del_map->Bind(1, found.first);
-  LANERCNN_RETURN_IF_ERROR(del_map->Run());
+  std::vector<int64_t> keys;
+  {
+    LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get("SELECT map_key FROM maps WHERE map_id = ?1"));
+    stmt->Bind(1, map_id);
+    while (true) {
+      LANERCNN_ASSIGN_OR_RETURN(row, stmt->Step());
+      if (!row) break;
+      keys.push_back(stmt->Int(0));
+    }
+    stmt->Reset();
+  }
+  if (keys.empty()) return absl::NotFoundError(absl::StrFormat("no map with id '%s'", map_id));
+  for (int64_t key : keys) LANERCNN_RETURN_IF_ERROR(DeleteMapRow(c, key));
   return tx.Commit();
 }
 
-absl::StatusOr<LaneGraph> MapStore::LoadLaneGraph(std::string_view map_id) {
+absl::Status MapStore::DeleteMapVersion(std::string_view map_id, int64_t version) {
   LANERCNN_RETURN_IF_ERROR(ValidateMapId(map_id));
+  LANERCNN_RETURN_IF_ERROR(CheckVersion(map_id, version));
+  LANERCNN_RETURN_IF_ERROR(RefuseReadOnly());
+  LANERCNN_ASSIGN_OR_RETURN(c, Borrow());
+  Transaction tx(c->db());
+  LANERCNN_RETURN_IF_ERROR(tx.Begin(true));
+  LANERCNN_ASSIGN_OR_RETURN(found, FindMap(c, map_id, version));
+  LANERCNN_RETURN_IF_ERROR(DeleteMapRow(c, found.first));
+  return tx.Commit();
+}
+
+absl::StatusOr<LaneGraph> MapStore::LoadLaneGraph(std::string_view map_id,
+                                                  std::optional<int64_t> version) {
+  LANERCNN_RETURN_IF_ERROR(ValidateMapId(map_id));
+  LANERCNN_RETURN_IF_ERROR(CheckVersion(map_id, version));
   LANERCNN_ASSIGN_OR_RETURN(c, Borrow());
   Transaction tx(c->db());
   LANERCNN_RETURN_IF_ERROR(tx.Begin(false));
-  LANERCNN_ASSIGN_OR_RETURN(found, FindMap(c, map_id));
+  LANERCNN_ASSIGN_OR_RETURN(found, FindMap(c, map_id, version));
   LaneGraph graph;
   graph.frame = found.second.frame;
   graph.warnings = found.second.warnings;
@@ -847,14 +1035,15 @@ constexpr char kRegionQuery[] =
 
 }  // namespace
 
-absl::StatusOr<std::vector<StoredSegment>> MapStore::QuerySegments(std::string_view map_id,
-                                                                   const Box2& box) {
+absl::StatusOr<std::vector<StoredSegment>> MapStore::QuerySegments(
+    std::string_view map_id, const Box2& box, std::optional<int64_t> version) {
   LANERCNN_RETURN_IF_ERROR(ValidateMapId(map_id));
+  LANERCNN_RETURN_IF_ERROR(CheckVersion(map_id, version));
   LANERCNN_RETURN_IF_ERROR(CheckBox(box));
   LANERCNN_ASSIGN_OR_RETURN(c, Borrow());
   Transaction tx(c->db());
   LANERCNN_RETURN_IF_ERROR(tx.Begin(false));
-  LANERCNN_ASSIGN_OR_RETURN(found, FindMap(c, map_id));
+  LANERCNN_ASSIGN_OR_RETURN(found, FindMap(c, map_id, version));
   std::vector<StoredSegment> out;
   {
     LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get(kRegionQuery));
@@ -894,13 +1083,15 @@ absl::StatusOr<std::vector<StoredSegment>> MapStore::QuerySegments(std::string_v
 }
 
 absl::StatusOr<RegionGraph> MapStore::LoadRegion(std::string_view map_id, const Box2& box,
-                                                 const RegionOptions& options) {
+                                                 const RegionOptions& options,
+                                                 std::optional<int64_t> version) {
   LANERCNN_RETURN_IF_ERROR(ValidateMapId(map_id));
+  LANERCNN_RETURN_IF_ERROR(CheckVersion(map_id, version));
   LANERCNN_RETURN_IF_ERROR(CheckBox(box));
   LANERCNN_ASSIGN_OR_RETURN(c, Borrow());
   Transaction tx(c->db());
   LANERCNN_RETURN_IF_ERROR(tx.Begin(false));
-  LANERCNN_ASSIGN_OR_RETURN(found, FindMap(c, map_id));
+  LANERCNN_ASSIGN_OR_RETURN(found, FindMap(c, map_id, version));
   const int64_t map_key = found.first;
 
   RegionData data;
@@ -1039,10 +1230,14 @@ absl::StatusOr<RegionGraph> MapStore::LoadRegion(std::string_view map_id, const 
   return RegionGraph(std::move(sorted));
 }
 
-absl::StatusOr<ValidationReport> MapStore::ValidateMap(std::string_view map_id) {
-  LANERCNN_ASSIGN_OR_RETURN(info, GetMap(map_id));
-  LANERCNN_ASSIGN_OR_RETURN(graph, LoadLaneGraph(map_id));
+absl::StatusOr<ValidationReport> MapStore::ValidateMap(std::string_view map_id,
+                                                       std::optional<int64_t> version) {
+  // Resolved once: the later reads name this version, so a concurrent ingest
+  // cannot make them check two different versions against each other.
+  LANERCNN_ASSIGN_OR_RETURN(info, GetMap(map_id, version));
+  LANERCNN_ASSIGN_OR_RETURN(graph, LoadLaneGraph(map_id, info.version));
   ValidationReport report;
+  report.map_version = info.version;
   const auto n = static_cast<int32_t>(graph.lanes.size());
   if (n != info.lane_count) {
     report.errors.push_back(absl::StrFormat("map row says %d lanes, %d stored", info.lane_count, n));
@@ -1091,7 +1286,9 @@ absl::StatusOr<ValidationReport> MapStore::ValidateMap(std::string_view map_id) 
   }
   // Stored segments must match what segmentation of the stored lanes yields.
   LANERCNN_ASSIGN_OR_RETURN(c, Borrow());
-  LANERCNN_ASSIGN_OR_RETURN(found, FindMap(c, map_id));
+  Transaction tx(c->db());
+  LANERCNN_RETURN_IF_ERROR(tx.Begin(false));
+  LANERCNN_ASSIGN_OR_RETURN(found, FindMap(c, map_id, info.version));
   LANERCNN_ASSIGN_OR_RETURN(count_stmt, c->Get("SELECT count(*) FROM segments WHERE map_key = ?1"));
   count_stmt->Bind(1, found.first);
   LANERCNN_ASSIGN_OR_RETURN(row, count_stmt->Step());
@@ -1109,6 +1306,7 @@ absl::StatusOr<ValidationReport> MapStore::ValidateMap(std::string_view map_id) 
     report.errors.push_back(
         absl::StrFormat("%d segments stored but %d in the spatial index", stored, indexed));
   }
+  LANERCNN_RETURN_IF_ERROR(tx.Commit());
   return report;
 }
 
@@ -1158,6 +1356,26 @@ absl::StatusOr<IntegrityReport> MapStore::CheckIntegrity() {
         report.problems.push_back(
             absl::StrFormat("%d lanes but maps count %d", stmt->Int(3), stmt->Int(4)));
       }
+    }
+  }
+  {
+    // Versions are issued from map_versions; a held version above its id's
+    // last issued one (or an id missing there) would let a later ingest
+    // reuse a (map_id, version) pair.
+    LANERCNN_ASSIGN_OR_RETURN(stmt, c->Get(
+        "SELECT m.map_id, m.version, v.last_version FROM maps m "
+        "LEFT JOIN map_versions v ON v.map_id = m.map_id "
+        "WHERE v.last_version IS NULL OR m.version > v.last_version OR m.version < 1 "
+        "ORDER BY m.map_id, m.version"));
+    while (true) {
+      LANERCNN_ASSIGN_OR_RETURN(row, stmt->Step());
+      if (!row) break;
+      report.problems.push_back(
+          stmt->IsNull(2)
+              ? absl::StrFormat("map '%s' version %d has no entry in map_versions",
+                                stmt->Text(0), stmt->Int(1))
+              : absl::StrFormat("map '%s' version %d is above its last issued version %d",
+                                stmt->Text(0), stmt->Int(1), stmt->Int(2)));
     }
   }
   LANERCNN_RETURN_IF_ERROR(tx.Commit());

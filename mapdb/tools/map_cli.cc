@@ -2,12 +2,18 @@
 //
 //   lanercnn-map ingest   --db maps.db [--map-id ID] [--format F] [--origin LAT,LON[,ALT]]
 //                         [--projector P] [--mgrs-grid G] [--projector-info YAML] FILE...
+//                         [--keep-versions N]
 //   lanercnn-map list     --db maps.db [--json]
-//   lanercnn-map info     --db maps.db MAP_ID [--json]
-//   lanercnn-map query    --db maps.db MAP_ID (--bbox X0,Y0,X1,Y1 | --point X,Y [--radius R])
-//   lanercnn-map export   --db maps.db MAP_ID [-o FILE] [--local] [--boundaries]
-//   lanercnn-map validate --db maps.db [MAP_ID...]   (no id: every map + store integrity)
-//   lanercnn-map delete   --db maps.db MAP_ID
+//   lanercnn-map versions --db maps.db MAP_ID [--json]     (held versions, newest first)
+//   lanercnn-map info     --db maps.db MAP_ID [--version N] [--json]
+//   lanercnn-map query    --db maps.db MAP_ID [--version N] (--bbox X0,Y0,X1,Y1 | --point X,Y
+//                         [--radius R])
+//   lanercnn-map export   --db maps.db MAP_ID [--version N] [-o FILE] [--local] [--boundaries]
+//   lanercnn-map validate --db maps.db [--version N] [MAP_ID...]
+//                         (no id: every held version of every map + store integrity)
+//   lanercnn-map delete   --db maps.db MAP_ID [--version N]   (no version: every version)
+//
+// --version N reads that held version; without it a command reads the latest.
 //
 // Exit codes: 0 success, 1 a command failed (the message names the file and
 // element), 2 bad command line.
@@ -20,6 +26,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -112,7 +119,19 @@ struct IngestArgs {
   std::vector<std::string> files;
   bool verbose = false;
   bool seal = false;  // Leave the store in one file, ready to publish.
+  int keep_versions = 0;  // Versions of each id to hold; 0: the store's default.
 };
+
+// --version N (0: not given, the latest).
+std::optional<int64_t> VersionArg(int64_t version) {
+  return version > 0 ? std::optional<int64_t>(version) : std::nullopt;
+}
+
+std::string VersionList(const std::vector<int64_t>& versions) {
+  std::string out;
+  for (int64_t v : versions) out += absl::StrFormat("%sv%d", out.empty() ? "" : ", ", v);
+  return out;
+}
 
 // Ingests args.files into `db` (1: a file failed, 2: bad arguments).
 int IngestFiles(const std::string& db, const IngestArgs& args) {
@@ -213,7 +232,9 @@ int IngestFiles(const std::string& db, const IngestArgs& args) {
     request.source_sha256 = Sha256Hex(*bytes);
     request.parse_seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    auto info = (*store)->Ingest(request, *graph, std::ref(progress));
+    request.keep_versions = args.keep_versions;
+    std::vector<int64_t> pruned;
+    auto info = (*store)->Ingest(request, *graph, std::ref(progress), &pruned);
     if (!info.ok()) { ++failures; Fail(info.status()); continue; }
     std::printf(
         "ingested %s v%lld from %s (%s): %lld lanes, %lld segments, %lld relations (%lld "
@@ -223,6 +244,10 @@ int IngestFiles(const std::string& db, const IngestArgs& args) {
         static_cast<long long>(info->segment_count), static_cast<long long>(info->relation_count),
         static_cast<long long>(info->inferred_relation_count), info->warnings.size(),
         info->ingest_seconds);
+    if (!pruned.empty()) {
+      std::printf("  pruned %s (keeping %d versions)\n", VersionList(pruned).c_str(),
+                  args.keep_versions > 0 ? args.keep_versions : kDefaultKeepVersions);
+    }
     const size_t shown = args.verbose ? info->warnings.size() : std::min<size_t>(3, info->warnings.size());
     for (size_t i = 0; i < shown; ++i) {
       std::printf("  warning: %s\n", base::EscapeControl(info->warnings[i]).c_str());
@@ -336,10 +361,34 @@ int RunList(const std::string& db, bool json) {
   return 0;
 }
 
-int RunInfo(const std::string& db, const std::string& map_id, bool json) {
+int RunVersions(const std::string& db, const std::string& map_id, bool json) {
   auto store = OpenStore(db, true);
   if (!store.ok()) return Fail(store.status());
-  auto info = (*store)->GetMap(map_id);
+  auto versions = (*store)->ListMapVersions(map_id);
+  if (!versions.ok()) return Fail(versions.status());
+  if (json) {
+    nlohmann::json out = nlohmann::json::array();
+    for (const MapInfo& m : *versions) out.push_back(InfoToJson(m));
+    std::cout << out.dump(2) << "\n";
+    return 0;
+  }
+  std::printf("%7s %-20s %-16s %8s %9s  %s\n", "VERSION", "INGESTED", "FORMAT", "LANES",
+              "SEGMENTS", "SOURCE");
+  for (const MapInfo& m : *versions) {
+    std::printf("%7lld %-20s %-16s %8lld %9lld  %s (sha256 %.12s)\n",
+                static_cast<long long>(m.version), m.ingested_at.c_str(),
+                std::string(MapFormatName(m.format)).c_str(),
+                static_cast<long long>(m.lane_count), static_cast<long long>(m.segment_count),
+                m.source_name.c_str(), m.source_sha256.c_str());
+  }
+  std::printf("%zu versions of %s, newest first\n", versions->size(), map_id.c_str());
+  return 0;
+}
+
+int RunInfo(const std::string& db, const std::string& map_id, int64_t version, bool json) {
+  auto store = OpenStore(db, true);
+  if (!store.ok()) return Fail(store.status());
+  auto info = (*store)->GetMap(map_id, VersionArg(version));
   if (!info.ok()) return Fail(info.status());
   if (json) {
     std::cout << InfoToJson(*info).dump(2) << "\n";
@@ -392,8 +441,8 @@ bool ParseDoubles(const std::string& text, std::vector<double>& out, size_t n) {
   return out.size() == n;
 }
 
-int RunQuery(const std::string& db, const std::string& map_id, const std::string& bbox,
-             const std::string& point, double radius, bool json) {
+int RunQuery(const std::string& db, const std::string& map_id, int64_t version,
+             const std::string& bbox, const std::string& point, double radius, bool json) {
   Box2 box;
   std::vector<double> v;
   if (!bbox.empty()) {
@@ -414,7 +463,7 @@ int RunQuery(const std::string& db, const std::string& map_id, const std::string
   }
   auto store = OpenStore(db, true);
   if (!store.ok()) return Fail(store.status());
-  auto segments = (*store)->QuerySegments(map_id, box);
+  auto segments = (*store)->QuerySegments(map_id, box, VersionArg(version));
   if (!segments.ok()) return Fail(segments.status());
   if (json) {
     nlohmann::json out = nlohmann::json::array();
@@ -438,13 +487,13 @@ int RunQuery(const std::string& db, const std::string& map_id, const std::string
   return 0;
 }
 
-int RunExport(const std::string& db, const std::string& map_id, const std::string& output,
-              const GeoJsonOptions& options) {
+int RunExport(const std::string& db, const std::string& map_id, int64_t version,
+              const std::string& output, const GeoJsonOptions& options) {
   auto store = OpenStore(db, true);
   if (!store.ok()) return Fail(store.status());
-  auto info = (*store)->GetMap(map_id);
+  auto info = (*store)->GetMap(map_id, VersionArg(version));
   if (!info.ok()) return Fail(info.status());
-  auto graph = (*store)->LoadLaneGraph(map_id);
+  auto graph = (*store)->LoadLaneGraph(map_id, info->version);
   if (!graph.ok()) return Fail(graph.status());
   auto text = LaneGraphToGeoJson(*info, *graph, options);
   if (!text.ok()) return Fail(text.status());
@@ -455,16 +504,20 @@ int RunExport(const std::string& db, const std::string& map_id, const std::strin
   std::ofstream out(output, std::ios::binary);
   out << *text << "\n";
   if (!out) return Fail(absl::PermissionDeniedError(absl::StrFormat("%s: cannot write", output)));
-  std::fprintf(stderr, "wrote %s (%lld lanes)\n", output.c_str(),
-               static_cast<long long>(info->lane_count));
+  std::fprintf(stderr, "wrote %s (%s v%lld, %lld lanes)\n", output.c_str(), map_id.c_str(),
+               static_cast<long long>(info->version), static_cast<long long>(info->lane_count));
   return 0;
 }
 
-int RunValidate(const std::string& db, std::vector<std::string> map_ids) {
+int RunValidate(const std::string& db, const std::vector<std::string>& ids, int64_t version) {
   auto store = OpenStore(db, true);
   if (!store.ok()) return Fail(store.status());
   bool failed = false;
-  if (map_ids.empty()) {
+  // (map id, version to check): the given ids at --version (or their latest),
+  // or, with no id, every held version of every map.
+  std::vector<std::pair<std::string, std::optional<int64_t>>> targets;
+  for (const std::string& id : ids) targets.emplace_back(id, VersionArg(version));
+  if (ids.empty()) {
     auto integrity = (*store)->CheckIntegrity();
     if (!integrity.ok()) return Fail(integrity.status());
     for (const std::string& p : integrity->problems) std::printf("store: error: %s\n", p.c_str());
@@ -472,17 +525,25 @@ int RunValidate(const std::string& db, std::vector<std::string> map_ids) {
     std::printf("store %s: %s\n", db.c_str(), integrity->problems.empty() ? "ok" : "CORRUPT");
     auto maps = (*store)->ListMaps();
     if (!maps.ok()) return Fail(maps.status());
-    for (const MapInfo& m : *maps) map_ids.push_back(m.map_id);
+    for (const MapInfo& m : *maps) {
+      auto versions = (*store)->ListMapVersions(m.map_id);
+      if (!versions.ok()) return Fail(versions.status());
+      for (const MapInfo& v : *versions) targets.emplace_back(v.map_id, v.version);
+    }
   }
-  for (const std::string& id : map_ids) {
-    auto report = (*store)->ValidateMap(id);
+  for (const auto& [map_id, map_version] : targets) {
+    auto report = (*store)->ValidateMap(map_id, map_version);
     if (!report.ok()) { Fail(report.status()); failed = true; continue; }
-    for (const std::string& e : report->errors) std::printf("%s: error: %s\n", id.c_str(), e.c_str());
-    for (const std::string& w : report->warnings) std::printf("%s: warning: %s\n", id.c_str(), w.c_str());
+    const char* id = map_id.c_str();
+    const auto v = static_cast<long long>(report->map_version);
+    for (const std::string& e : report->errors) std::printf("%s v%lld: error: %s\n", id, v, e.c_str());
+    for (const std::string& w : report->warnings) {
+      std::printf("%s v%lld: warning: %s\n", id, v, w.c_str());
+    }
     std::printf(
-        "%s: %s: %lld connected parts, %lld isolated lanes, %lld lanes without successor, "
+        "%s: %s (v%lld): %lld connected parts, %lld isolated lanes, %lld lanes without successor, "
         "%lld without predecessor\n",
-        id.c_str(), report->errors.empty() ? "ok" : "INVALID",
+        id, report->errors.empty() ? "ok" : "INVALID", v,
         static_cast<long long>(report->connected_components),
         static_cast<long long>(report->isolated_lanes),
         static_cast<long long>(report->lanes_without_successor),
@@ -492,11 +553,16 @@ int RunValidate(const std::string& db, std::vector<std::string> map_ids) {
   return failed ? 1 : 0;
 }
 
-int RunDelete(const std::string& db, const std::string& map_id) {
+int RunDelete(const std::string& db, const std::string& map_id, int64_t version) {
   auto store = OpenStore(db, false);
   if (!store.ok()) return Fail(store.status());
+  if (version > 0) {
+    if (auto s = (*store)->DeleteMapVersion(map_id, version); !s.ok()) return Fail(s);
+    std::printf("deleted %s v%lld\n", map_id.c_str(), static_cast<long long>(version));
+    return 0;
+  }
   if (auto s = (*store)->DeleteMap(map_id); !s.ok()) return Fail(s);
-  std::printf("deleted %s\n", map_id.c_str());
+  std::printf("deleted %s (every version)\n", map_id.c_str());
   return 0;
 }
 
@@ -529,6 +595,10 @@ int main(int argc, char** argv) {
   ingest_cmd->add_option("--projector-info", ingest.projector_info,
                          "Lanelet2: an Autoware map_projector_info.yaml to use");
   ingest_cmd->add_flag("-v,--verbose", ingest.verbose, "Print every warning");
+  ingest_cmd->add_option("--keep-versions", ingest.keep_versions,
+                         "Versions of each map id to hold, the new one included; older ones are "
+                         "pruned in the ingest's transaction (default 3; 1: only the latest)")
+      ->check(CLI::Range(1, 1000000));
   ingest_cmd->add_option("files", ingest.files,
                          "Map files (.osm, .xml, .json, .csv, .xodr; .gz accepted)")
       ->required();
@@ -557,6 +627,9 @@ int main(int argc, char** argv) {
                          "Lanelet2: an Autoware map_projector_info.yaml to use");
   publish_cmd->add_option("--keep", keep, "Older releases to keep for servers still reading them")
       ->default_val(3);
+  publish_cmd->add_option("--keep-versions", publish.keep_versions,
+                          "Versions of each map id the release holds (default 3)")
+      ->check(CLI::Range(1, 1000000));
   publish_cmd->add_option("files", publish.files,
                           "Map files (.osm, .xml, .json, .csv, .xodr; .gz accepted)")
       ->required();
@@ -566,9 +639,20 @@ int main(int argc, char** argv) {
   list_cmd->add_flag("--json", json, "Print JSON");
 
   std::string map_id;
+  int64_t version = 0;
+  auto add_version = [&version](CLI::App* cmd, const char* what) {
+    cmd->add_option("--version", version, what)->check(CLI::Range(int64_t{1}, INT64_MAX));
+  };
+  auto* versions_cmd =
+      app.add_subcommand("versions", "List the held versions of one map, newest first");
+  versions_cmd->add_option("--db", db, "Map store file")->required();
+  versions_cmd->add_option("map_id", map_id, "Map id")->required();
+  versions_cmd->add_flag("--json", json, "Print JSON");
+
   auto* info_cmd = app.add_subcommand("info", "Show one map's statistics, frame and warnings");
   info_cmd->add_option("--db", db, "Map store file")->required();
   info_cmd->add_option("map_id", map_id, "Map id")->required();
+  add_version(info_cmd, "Held version to show (default: the latest)");
   info_cmd->add_flag("--json", json, "Print JSON");
 
   std::string bbox, point;
@@ -576,6 +660,7 @@ int main(int argc, char** argv) {
   auto* query_cmd = app.add_subcommand("query", "Segments inside a box or around a point");
   query_cmd->add_option("--db", db, "Map store file")->required();
   query_cmd->add_option("map_id", map_id, "Map id")->required();
+  add_version(query_cmd, "Held version to query (default: the latest)");
   auto* bbox_opt = query_cmd->add_option("--bbox", bbox, "MIN_X,MIN_Y,MAX_X,MAX_Y in the map frame (m)");
   query_cmd->add_option("--point", point, "X,Y in the map frame (m)")->excludes(bbox_opt);
   query_cmd->add_option("--radius", radius, "Half-size of the box around --point (m)")->default_val(10.0);
@@ -586,6 +671,7 @@ int main(int argc, char** argv) {
   auto* export_cmd = app.add_subcommand("export", "Write a map's lanes as GeoJSON");
   export_cmd->add_option("--db", db, "Map store file")->required();
   export_cmd->add_option("map_id", map_id, "Map id")->required();
+  add_version(export_cmd, "Held version to export (default: the latest)");
   export_cmd->add_option("-o,--output", output, "Output file (default: stdout)");
   export_cmd->add_flag("--local", geojson.local_coordinates, "Local metres even for geodetic maps");
   export_cmd->add_flag("--boundaries", geojson.include_boundaries, "Also export lane boundaries");
@@ -594,11 +680,15 @@ int main(int argc, char** argv) {
   auto* validate_cmd = app.add_subcommand(
       "validate", "Check maps for dangling references, zero-length lanes, disconnected parts");
   validate_cmd->add_option("--db", db, "Map store file")->required();
-  validate_cmd->add_option("map_ids", validate_ids, "Maps to check (default: all, plus store integrity)");
+  validate_cmd->add_option("map_ids", validate_ids,
+                           "Maps to check (default: every held version of every map, plus store "
+                           "integrity)");
+  add_version(validate_cmd, "Held version of the named maps to check (default: the latest)");
 
   auto* delete_cmd = app.add_subcommand("delete", "Delete a map");
   delete_cmd->add_option("--db", db, "Map store file")->required();
   delete_cmd->add_option("map_id", map_id, "Map id")->required();
+  add_version(delete_cmd, "Delete only this held version (default: every version)");
 
   try {
     app.parse(argc, argv);
@@ -608,10 +698,17 @@ int main(int argc, char** argv) {
   if (*ingest_cmd) return RunIngest(db, ingest);
   if (*publish_cmd) return RunPublish(root, publish, keep);
   if (*list_cmd) return RunList(db, json);
-  if (*info_cmd) return RunInfo(db, map_id, json);
-  if (*query_cmd) return RunQuery(db, map_id, bbox, point, radius, json);
-  if (*export_cmd) return RunExport(db, map_id, output, geojson);
-  if (*validate_cmd) return RunValidate(db, validate_ids);
-  if (*delete_cmd) return RunDelete(db, map_id);
+  if (*versions_cmd) return RunVersions(db, map_id, json);
+  if (*info_cmd) return RunInfo(db, map_id, version, json);
+  if (*query_cmd) return RunQuery(db, map_id, version, bbox, point, radius, json);
+  if (*export_cmd) return RunExport(db, map_id, version, output, geojson);
+  if (*validate_cmd) {
+    if (version > 0 && validate_ids.empty()) {
+      std::cerr << "lanercnn-map: error: validate --version needs a MAP_ID\n";
+      return 2;
+    }
+    return RunValidate(db, validate_ids, version);
+  }
+  if (*delete_cmd) return RunDelete(db, map_id, version);
   return 2;
 }

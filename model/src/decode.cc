@@ -16,12 +16,12 @@ Vec2 ToMap(const ActorFrame& f, const Vec2& p) {
   return Vec2(f.x + c * p.x() - s * p.y(), f.y + s * p.x() + c * p.y());
 }
 
-ActorForecast KinematicFallback(const scenes::Window& window, int32_t track_index,
+ActorForecast KinematicFallback(const input::Window& window, int32_t track_index,
                                 absl::Status reason, int future_steps) {
   ActorForecast out;
   out.track_index = track_index;
   out.status = std::move(reason);
-  const scenes::WindowTrack& track = window.tracks[track_index];
+  const input::WindowTrack& track = window.tracks[track_index];
   auto frame = ActorFrameOf(window, track);
   if (!frame.ok()) return out;  // Not observed now: nothing to extrapolate.
   const double v = EstimatePresentSpeed(window, track);
@@ -35,7 +35,40 @@ ActorForecast KinematicFallback(const scenes::Window& window, int32_t track_inde
   return out;
 }
 
+// Every mode's headings from the actor's present state.
+void SetHeadings(const input::Window& window, ActorForecast& f) {
+  const input::GridState& present = window.present(window.tracks[f.track_index]);
+  for (ModeForecast& m : f.modes) m.headings = WaypointHeadings(present, m.positions);
+}
+
 }  // namespace
+
+std::vector<double> WaypointHeadings(const input::GridState& present, std::span<const Vec2> path) {
+  constexpr double kMinMotionM = 1e-3;
+  std::vector<double> out;
+  out.reserve(path.size());
+  double px = present.x, py = present.y;
+  double heading = present.heading.value_or(NAN);
+  for (size_t k = 0; k < path.size(); ++k) {
+    const double x = path[k].x(), y = path[k].y();
+    if (std::hypot(x - px, y - py) > kMinMotionM) heading = std::atan2(y - py, x - px);
+    if (!std::isfinite(heading)) {
+      // Not moving and no heading known yet: take the first motion.
+      for (size_t j = k; j < path.size(); ++j) {
+        const double dx = path[j].x() - present.x, dy = path[j].y() - present.y;
+        if (std::hypot(dx, dy) > kMinMotionM) {
+          heading = std::atan2(dy, dx);
+          break;
+        }
+      }
+      if (!std::isfinite(heading)) heading = 0.0;
+    }
+    out.push_back(WrapAngle(heading));
+    px = x;
+    py = y;
+  }
+  return out;
+}
 
 Goal GoalOfNode(const SceneInput& input, int actor, int32_t local, const NetworkOutput& output) {
   const EncodedActor& a = input.actors[actor];
@@ -145,7 +178,7 @@ PoolPairs BuildRefinePairs(const SceneInput& input, const std::vector<int>& acto
 absl::StatusOr<std::vector<ActorForecast>> Decode(const NetworkWeights& weights,
                                                   const SceneInput& input,
                                                   const NetworkOutput& output,
-                                                  const scenes::Window& window,
+                                                  const input::Window& window,
                                                   std::span<const int32_t> tracks, int num_modes) {
   const ModelConfig& config = weights.config;
   const int t = config.future_steps;
@@ -203,6 +236,7 @@ absl::StatusOr<std::vector<ActorForecast>> Decode(const NetworkWeights& weights,
                                 ? skipped_of_track[track]->reason
                                 : absl::FailedPreconditionError("actor was not encoded");
       out.push_back(KinematicFallback(window, track, std::move(reason), t));
+      SetHeadings(window, out.back());
       continue;
     }
     const EncodedActor& actor = input.actors[a];
@@ -234,6 +268,7 @@ absl::StatusOr<std::vector<ActorForecast>> Decode(const NetworkWeights& weights,
       m.probability = total > 0 ? m.probability / total : 1.0 / static_cast<double>(f.modes.size());
     }
     ++next;
+    SetHeadings(window, f);
     out.push_back(std::move(f));
   }
   return out;

@@ -21,7 +21,7 @@ absl::StatusOr<Engine> Engine::Load(const std::string& path) {
   return Engine(*std::move(weights));
 }
 
-absl::StatusOr<ScenePrediction> Engine::Predict(const scenes::Window& window,
+absl::StatusOr<ScenePrediction> Engine::Predict(const input::Window& window,
                                                 const mapdb::RegionGraph& region,
                                                 std::span<const int32_t> targets,
                                                 const PredictOptions& options) const {
@@ -53,17 +53,17 @@ absl::StatusOr<ScenePrediction> Engine::Predict(const scenes::Window& window,
   return out;
 }
 
-absl::StatusOr<ScenePrediction> Engine::Predict(const scenes::Window& window,
-                                                mapdb::MapStore& store,
+absl::StatusOr<ScenePrediction> Engine::Predict(const input::Window& window,
+                                                mapdb::RegionSource& regions,
                                                 std::span<const int32_t> targets,
                                                 const PredictOptions& options) const {
   std::vector<int32_t> context(window.tracks.size());
   std::iota(context.begin(), context.end(), 0);
   const auto t = Clock::now();
-  auto region = store.LoadRegion(window.map_id, SceneRegion(window, context, config()));
+  auto region = regions.LoadRegion(window.map_id, SceneRegion(window, context, config()));
   if (!region.ok()) return region.status();
   const double region_ms = MsSince(t);
-  auto out = Predict(window, *region, targets, options);
+  auto out = Predict(window, **region, targets, options);
   if (out.ok()) out->timings.region_ms = region_ms;
   return out;
 }

@@ -7,12 +7,12 @@
 
 namespace lanercnn::model {
 
-absl::StatusOr<ActorFrame> ActorFrameOf(const scenes::Window& window,
-                                        const scenes::WindowTrack& track) {
+absl::StatusOr<ActorFrame> ActorFrameOf(const input::Window& window,
+                                        const input::WindowTrack& track) {
   if (window.past_steps < 1 || static_cast<int>(track.steps.size()) < window.past_steps) {
     return absl::InvalidArgumentError(absl::StrFormat("actor %s: no past steps", track.id));
   }
-  const scenes::GridState& present = track.steps[window.past_steps - 1];
+  const input::GridState& present = track.steps[window.past_steps - 1];
   if (!present.valid) {
     return absl::InvalidArgumentError(
         absl::StrFormat("actor %s: not observed at the present step", track.id));
@@ -23,7 +23,7 @@ absl::StatusOr<ActorFrame> ActorFrameOf(const scenes::Window& window,
     return frame;
   }
   for (int i = window.past_steps - 2; i >= 0; --i) {
-    const scenes::GridState& s = track.steps[i];
+    const input::GridState& s = track.steps[i];
     if (!s.valid) continue;
     const double dx = present.x - s.x;
     const double dy = present.y - s.y;
@@ -37,8 +37,8 @@ absl::StatusOr<ActorFrame> ActorFrameOf(const scenes::Window& window,
 }
 
 absl::StatusOr<Eigen::MatrixXf> NodeFeatures(const mapdb::RegionGraph& region, const LaneRoi& roi,
-                                             const scenes::Window& window,
-                                             const scenes::WindowTrack& track,
+                                             const input::Window& window,
+                                             const input::WindowTrack& track,
                                              const FeatureOptions& options,
                                              const ActorFrame* given_frame) {
   if (options.past_steps < 2 || options.past_steps > window.past_steps) {
@@ -99,8 +99,8 @@ absl::StatusOr<Eigen::MatrixXf> NodeFeatures(const mapdb::RegionGraph& region, c
     const double nc = std::cos(seg.heading), ns = std::sin(seg.heading);
     auto to_node = [&](double dx, double dy) { return Vec2(nc * dx + ns * dy, -ns * dx + nc * dy); };
     for (int d = 0; d + 1 < options.past_steps; ++d) {
-      const scenes::GridState& a = track.steps[first + d];
-      const scenes::GridState& b = track.steps[first + d + 1];
+      const input::GridState& a = track.steps[first + d];
+      const input::GridState& b = track.steps[first + d + 1];
       if (!a.valid || !b.valid) continue;
       const Vec2 start = to_node(a.x - seg.center.x, a.y - seg.center.y);
       const Vec2 move = to_node(b.x - a.x, b.y - a.y);

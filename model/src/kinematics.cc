@@ -47,12 +47,12 @@ struct BlockFit {
   double t_mean = 0.0;
   std::vector<double> tau;  // Sample times minus t_mean.
 };
-BlockFit FitBlock(const scenes::WindowTrack& track, const std::vector<int>& idx, size_t first,
+BlockFit FitBlock(const input::WindowTrack& track, const std::vector<int>& idx, size_t first,
                   size_t n, double dt) {
   std::vector<std::pair<double, double>> tx, ty;
   BlockFit f;
   for (size_t k = first; k < first + n; ++k) {
-    const scenes::GridState& s = track.steps[idx[k]];
+    const input::GridState& s = track.steps[idx[k]];
     tx.emplace_back(idx[k] * dt, s.x);
     ty.emplace_back(idx[k] * dt, s.y);
     f.t_mean += idx[k] * dt;
@@ -78,9 +78,9 @@ double ArcSpeedFactor(const std::vector<double>& tau, double w) {
 
 }  // namespace
 
-bool IsObserved(const scenes::GridState& s) { return s.valid && Finite(s.x) && Finite(s.y); }
+bool IsObserved(const input::GridState& s) { return s.valid && Finite(s.x) && Finite(s.y); }
 
-absl::StatusOr<MotionState> EstimateMotion(const scenes::WindowTrack& track, int past_steps,
+absl::StatusOr<MotionState> EstimateMotion(const input::WindowTrack& track, int past_steps,
                                            double dt, const MotionEstimateOptions& options) {
   if (past_steps < 1 || track.steps.size() < static_cast<size_t>(past_steps)) {
     return absl::InvalidArgumentError(absl::StrFormat(
@@ -100,7 +100,7 @@ absl::StatusOr<MotionState> EstimateMotion(const scenes::WindowTrack& track, int
   }
   MotionState m;
   m.present_index = valid.front();
-  const scenes::GridState& now = track.steps[m.present_index];
+  const input::GridState& now = track.steps[m.present_index];
   m.position = {now.x, now.y};
   const double t_now = m.present_index * dt;
 

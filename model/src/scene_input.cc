@@ -44,9 +44,9 @@ void AppendRelations(const std::array<mapdb::NodeEdges, mapdb::kNumScales>& pre,
 
 }  // namespace
 
-double EstimatePresentSpeed(const scenes::Window& window, const scenes::WindowTrack& track) {
+double EstimatePresentSpeed(const input::Window& window, const input::WindowTrack& track) {
   const int present = window.past_steps - 1;
-  const scenes::GridState& now = track.steps[present];
+  const input::GridState& now = track.steps[present];
   if (now.vx && now.vy && std::isfinite(*now.vx) && std::isfinite(*now.vy)) {
     return std::hypot(*now.vx, *now.vy);
   }
@@ -54,7 +54,7 @@ double EstimatePresentSpeed(const scenes::Window& window, const scenes::WindowTr
   double st = 0, sx = 0, sy = 0, stt = 0, stx = 0, sty = 0;
   int n = 0;
   for (int i = present; i >= 0 && i > present - 5; --i) {
-    const scenes::GridState& s = track.steps[i];
+    const input::GridState& s = track.steps[i];
     if (!s.valid) continue;
     const double t = (i - present) * window.dt;
     st += t;
@@ -73,19 +73,19 @@ double EstimatePresentSpeed(const scenes::Window& window, const scenes::WindowTr
   return std::hypot(vx, vy);
 }
 
-ActorHistory HistoryOf(const scenes::Window& window, const scenes::WindowTrack& track) {
+ActorHistory HistoryOf(const input::Window& window, const input::WindowTrack& track) {
   ActorHistory h;
   for (int i = 0; i < window.past_steps; ++i) {
-    const scenes::GridState& s = track.steps[i];
+    const input::GridState& s = track.steps[i];
     if (s.valid) h.positions.push_back({s.x, s.y});
   }
-  const scenes::GridState& now = track.steps[window.past_steps - 1];
+  const input::GridState& now = track.steps[window.past_steps - 1];
   if (now.heading && std::isfinite(*now.heading)) h.present_heading = *now.heading;
   h.speed_mps = EstimatePresentSpeed(window, track);
   return h;
 }
 
-mapdb::Box2 SceneRegion(const scenes::Window& window, std::span<const int32_t> tracks,
+mapdb::Box2 SceneRegion(const input::Window& window, std::span<const int32_t> tracks,
                         const ModelConfig& config) {
   mapdb::Box2 box{INFINITY, INFINITY, -INFINITY, -INFINITY};
   for (int32_t t : tracks) {
@@ -170,7 +170,7 @@ void AppendPairs(const PoolPairs& part, int32_t target_offset, int32_t source_of
 }
 
 absl::StatusOr<SceneInput> EncodeScene(const mapdb::RegionGraph& region,
-                                       const scenes::Window& window,
+                                       const input::Window& window,
                                        std::span<const int32_t> tracks, const ModelConfig& config,
                                        EncodeTimings* timings) {
   using Clock = std::chrono::steady_clock;
@@ -182,7 +182,7 @@ absl::StatusOr<SceneInput> EncodeScene(const mapdb::RegionGraph& region,
       return absl::InvalidArgumentError(
           absl::StrFormat("window %s has no present step (past_steps %d)", window.id, window.past_steps));
     }
-    return EncodeScene(region, scenes::WithPastSteps(window, config.past_steps), tracks, config,
+    return EncodeScene(region, input::WithPastSteps(window, config.past_steps), tracks, config,
                        timings);
   }
   SceneInput in;
@@ -203,7 +203,7 @@ absl::StatusOr<SceneInput> EncodeScene(const mapdb::RegionGraph& region,
     if (t < 0 || t >= static_cast<int32_t>(window.tracks.size())) {
       return absl::InvalidArgumentError(absl::StrFormat("track index %d out of range", t));
     }
-    const scenes::WindowTrack& track = window.tracks[t];
+    const input::WindowTrack& track = window.tracks[t];
     auto frame = ActorFrameOf(window, track);
     if (!frame.ok()) {
       in.skipped.push_back({t, frame.status()});
@@ -220,7 +220,7 @@ absl::StatusOr<SceneInput> EncodeScene(const mapdb::RegionGraph& region,
     if (!frame->heading_observed) {
       // No heading from the actor itself: take its lane's (the seed node
       // nearest to the present), so the frame turns with the scene.
-      const scenes::GridState& now = track.steps[window.past_steps - 1];
+      const input::GridState& now = track.steps[window.past_steps - 1];
       int32_t best = -1;
       double best_d = INFINITY;
       for (int32_t s : roi->seeds) {
@@ -271,12 +271,12 @@ absl::StatusOr<SceneInput> EncodeScene(const mapdb::RegionGraph& region,
                     in.roi_graph);
 
     // The past displacements of the model's window, oldest first.
-    const scenes::WindowTrack& track = window.tracks[a.track_index];
+    const input::WindowTrack& track = window.tracks[a.track_index];
     const int first = window.past_steps - config.past_steps;
     std::vector<PoolVector> past(pv);
     for (int d = 0; d < pv; ++d) {
-      const scenes::GridState& p0 = track.steps[first + d];
-      const scenes::GridState& p1 = track.steps[first + d + 1];
+      const input::GridState& p0 = track.steps[first + d];
+      const input::GridState& p1 = track.steps[first + d + 1];
       if (!p0.valid || !p1.valid) {
         past[d] = {1e9, 1e9, 0.0, 0.0};  // Far from everything: no pairs.
         continue;

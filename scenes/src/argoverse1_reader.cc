@@ -106,7 +106,7 @@ absl::StatusOr<ReadResult> ReadArgoverse1Csv(std::string_view bytes, std::string
     const bool known = label == "AGENT" || label == "AV" || label == "OTHERS";
     bool created = false;
     Actor& actor = actors.Get(id, created);
-    if (created) actor.type = known ? ActorType::kVehicle : ActorType::kUnknown;
+    if (created) actor.type = known ? input::ActorType::kVehicle : input::ActorType::kUnknown;
     if (!known) {
       report.Note(report.unknown_types,
                   absl::StrFormat("%s: actor %s: unknown OBJECT_TYPE %s (kept as unknown)",

@@ -23,20 +23,20 @@ namespace {
 
 // A label's actor type; nullopt for strings the dataset does not define
 // (those, and only those, count as unknown types).
-using TypeMap = std::optional<ActorType> (*)(std::string_view);
+using TypeMap = std::optional<input::ActorType> (*)(std::string_view);
 
 // AV2 forecasting `object_type`. static/background/construction/
 // riderless_bicycle/unknown are AV2's own labels for things that are not
 // road users we forecast: kUnknown, but known labels, so not counted.
-std::optional<ActorType> ScenarioType(std::string_view s) {
-  if (s == "vehicle") return ActorType::kVehicle;
-  if (s == "bus") return ActorType::kBus;
-  if (s == "pedestrian") return ActorType::kPedestrian;
-  if (s == "cyclist") return ActorType::kCyclist;
-  if (s == "motorcyclist") return ActorType::kMotorcyclist;
+std::optional<input::ActorType> ScenarioType(std::string_view s) {
+  if (s == "vehicle") return input::ActorType::kVehicle;
+  if (s == "bus") return input::ActorType::kBus;
+  if (s == "pedestrian") return input::ActorType::kPedestrian;
+  if (s == "cyclist") return input::ActorType::kCyclist;
+  if (s == "motorcyclist") return input::ActorType::kMotorcyclist;
   if (s == "riderless_bicycle" || s == "static" || s == "background" || s == "construction" ||
       s == "unknown") {
-    return ActorType::kUnknown;
+    return input::ActorType::kUnknown;
   }
   return std::nullopt;
 }
@@ -47,24 +47,24 @@ std::optional<ActorType> ScenarioType(std::string_view s) {
 // as the vehicle (BICYCLE, MOTORCYCLE); the rider is the road user, and the
 // vehicle class alone is what parked ones get, which matches the forecasting
 // set's cyclist vs riderless_bicycle.
-std::optional<ActorType> SensorType(std::string_view s) {
-  if (s == "REGULAR_VEHICLE" || s == "EGO_VEHICLE") return ActorType::kVehicle;
+std::optional<input::ActorType> SensorType(std::string_view s) {
+  if (s == "REGULAR_VEHICLE" || s == "EGO_VEHICLE") return input::ActorType::kVehicle;
   if (s == "LARGE_VEHICLE" || s == "BOX_TRUCK" || s == "TRUCK" || s == "TRUCK_CAB") {
-    return ActorType::kTruck;
+    return input::ActorType::kTruck;
   }
-  if (s == "BUS" || s == "SCHOOL_BUS" || s == "ARTICULATED_BUS") return ActorType::kBus;
+  if (s == "BUS" || s == "SCHOOL_BUS" || s == "ARTICULATED_BUS") return input::ActorType::kBus;
   if (s == "PEDESTRIAN" || s == "WHEELCHAIR" || s == "OFFICIAL_SIGNALER") {
-    return ActorType::kPedestrian;
+    return input::ActorType::kPedestrian;
   }
-  if (s == "BICYCLIST" || s == "WHEELED_RIDER") return ActorType::kCyclist;
-  if (s == "MOTORCYCLIST") return ActorType::kMotorcyclist;
+  if (s == "BICYCLIST" || s == "WHEELED_RIDER") return input::ActorType::kCyclist;
+  if (s == "MOTORCYCLIST") return input::ActorType::kMotorcyclist;
   if (s == "BICYCLE" || s == "MOTORCYCLE" || s == "WHEELED_DEVICE" || s == "STROLLER" ||
       s == "VEHICULAR_TRAILER" || s == "RAILED_VEHICLE" || s == "BOLLARD" ||
       s == "CONSTRUCTION_CONE" || s == "CONSTRUCTION_BARREL" || s == "SIGN" ||
       s == "STOP_SIGN" || s == "MOBILE_PEDESTRIAN_CROSSING_SIGN" ||
       s == "MESSAGE_BOARD_TRAILER" || s == "TRAFFIC_LIGHT_TRAILER" || s == "DOG" ||
       s == "ANIMAL") {
-    return ActorType::kUnknown;
+    return input::ActorType::kUnknown;
   }
   return std::nullopt;
 }
@@ -158,12 +158,12 @@ void ReadRows(const Reader& r, csv::LineReader& lines, const csv::Header& header
     }
     s.vx = vx;
     s.vy = vy;
-    const std::optional<ActorType> type = r.type_map(f[c.type]);
+    const std::optional<input::ActorType> type = r.type_map(f[c.type]);
     bool created = false;
     Actor& actor = actors.Get(id, created);
     const size_t index = static_cast<size_t>(&actor - scene.actors.data());
     if (created) {
-      actor.type = type.value_or(ActorType::kUnknown);
+      actor.type = type.value_or(input::ActorType::kUnknown);
       ticks.emplace_back();
     }
     if (!type.has_value()) {

@@ -59,7 +59,7 @@ double WrapAngle(double a) {
 
 // What an obstacle's <type> means for us.
 struct TypeInfo {
-  ActorType type = ActorType::kUnknown;
+  input::ActorType type = input::ActorType::kUnknown;
   bool known = false;        // A CommonRoad obstacle type (else counted in unknown_types).
   bool is_static = false;    // Never moves: not an actor even inside <dynamicObstacle>.
 };
@@ -68,16 +68,16 @@ struct TypeInfo {
 // real CommonRoad types we have no class for: kUnknown, but not counted as
 // strings we failed to understand.
 TypeInfo CommonRoadType(std::string_view s) {
-  if (s == "car" || s == "taxi" || s == "priorityVehicle") return {ActorType::kVehicle, true, false};
-  if (s == "truck") return {ActorType::kTruck, true, false};
-  if (s == "bus") return {ActorType::kBus, true, false};
-  if (s == "motorcycle") return {ActorType::kMotorcyclist, true, false};
-  if (s == "bicycle") return {ActorType::kCyclist, true, false};
-  if (s == "pedestrian") return {ActorType::kPedestrian, true, false};
-  if (s == "train" || s == "unknown") return {ActorType::kUnknown, true, false};
+  if (s == "car" || s == "taxi" || s == "priorityVehicle") return {input::ActorType::kVehicle, true, false};
+  if (s == "truck") return {input::ActorType::kTruck, true, false};
+  if (s == "bus") return {input::ActorType::kBus, true, false};
+  if (s == "motorcycle") return {input::ActorType::kMotorcyclist, true, false};
+  if (s == "bicycle") return {input::ActorType::kCyclist, true, false};
+  if (s == "pedestrian") return {input::ActorType::kPedestrian, true, false};
+  if (s == "train" || s == "unknown") return {input::ActorType::kUnknown, true, false};
   if (s == "parkedVehicle" || s == "constructionZone" || s == "roadBoundary" || s == "building" ||
       s == "pillar" || s == "median_strip") {
-    return {ActorType::kUnknown, true, true};
+    return {input::ActorType::kUnknown, true, true};
   }
   return {};
 }

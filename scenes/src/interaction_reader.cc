@@ -18,13 +18,13 @@ namespace {
 // files; the others are the dataset's documented types (its pedestrian files
 // use "pedestrian/bicycle" for one merged vulnerable-road-user class, which
 // we call pedestrians because most of them walk).
-std::optional<ActorType> InteractionType(std::string_view s) {
-  if (s == "car" || s == "van") return ActorType::kVehicle;
-  if (s == "truck" || s == "trailer") return ActorType::kTruck;
-  if (s == "bus") return ActorType::kBus;
-  if (s == "pedestrian" || s == "pedestrian/bicycle") return ActorType::kPedestrian;
-  if (s == "bicycle" || s == "cyclist") return ActorType::kCyclist;
-  if (s == "motorcycle" || s == "motorcyclist") return ActorType::kMotorcyclist;
+std::optional<input::ActorType> InteractionType(std::string_view s) {
+  if (s == "car" || s == "van") return input::ActorType::kVehicle;
+  if (s == "truck" || s == "trailer") return input::ActorType::kTruck;
+  if (s == "bus") return input::ActorType::kBus;
+  if (s == "pedestrian" || s == "pedestrian/bicycle") return input::ActorType::kPedestrian;
+  if (s == "bicycle" || s == "cyclist") return input::ActorType::kCyclist;
+  if (s == "motorcycle" || s == "motorcyclist") return input::ActorType::kMotorcyclist;
   return std::nullopt;
 }
 
@@ -142,10 +142,10 @@ absl::StatusOr<ReadResult> ReadInteractionTracks(std::string_view bytes,
     s.vx = vx;
     s.vy = vy;
 
-    const std::optional<ActorType> type = InteractionType(f[*c_type]);
+    const std::optional<input::ActorType> type = InteractionType(f[*c_type]);
     bool created = false;
     Actor& actor = actors.Get(id, created);
-    if (created) actor.type = type.value_or(ActorType::kUnknown);
+    if (created) actor.type = type.value_or(input::ActorType::kUnknown);
     if (!type.has_value()) {
       report.Note(report.unknown_types,
                   absl::StrFormat("%s: actor %s: unknown agent_type %s (kept as unknown)",

@@ -196,11 +196,11 @@ class Checker {
     lhs = *std::move(_v);                 \
   } while (0)
 
-std::optional<ActorType> TypeFromName(std::string_view name) {
-  for (ActorType t : {ActorType::kUnknown, ActorType::kVehicle, ActorType::kPedestrian,
-                      ActorType::kCyclist, ActorType::kMotorcyclist, ActorType::kBus,
-                      ActorType::kTruck}) {
-    if (ActorTypeName(t) == name) return t;
+std::optional<input::ActorType> TypeFromName(std::string_view name) {
+  for (input::ActorType t : {input::ActorType::kUnknown, input::ActorType::kVehicle, input::ActorType::kPedestrian,
+                      input::ActorType::kCyclist, input::ActorType::kMotorcyclist, input::ActorType::kBus,
+                      input::ActorType::kTruck}) {
+    if (input::ActorTypeName(t) == name) return t;
   }
   return std::nullopt;
 }
@@ -230,8 +230,8 @@ absl::Status ReadActor(const Checker& c, const json& j, const std::string& path,
   if (actor.id.empty()) return c.Error(Checker::Join(path, "id"), "empty actor id");
   std::string type;
   LANERCNN_JSON_ASSIGN(type, c.String(j, path, "type", /*required=*/false, "unknown"));
-  const std::optional<ActorType> t = TypeFromName(type);
-  actor.type = t.value_or(ActorType::kUnknown);
+  const std::optional<input::ActorType> t = TypeFromName(type);
+  actor.type = t.value_or(input::ActorType::kUnknown);
   if (!t.has_value()) {
     report.Note(report.unknown_types,
                 absl::StrFormat("%s: %s (id '%s'): unknown type '%s' (kept as unknown)",
@@ -368,7 +368,7 @@ std::string WriteSceneJson(const Scene& scene) {
     const Actor& a = scene.actors[i];
     ojson head;
     head["id"] = a.id;
-    head["type"] = std::string(ActorTypeName(a.type));
+    head["type"] = std::string(input::ActorTypeName(a.type));
     if (a.length) head["length"] = *a.length;
     if (a.width) head["width"] = *a.width;
     std::string h = Dump(head);

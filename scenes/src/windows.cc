@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <random>
 
@@ -12,26 +13,26 @@ namespace lanercnn::scenes {
 
 namespace {
 
-// One actor's states indexed by scene frame, stored sparsely: a recording
+// One actor's grid steps indexed by scene frame, stored sparsely: a recording
 // whose timestamps jump (a corrupt row far in the future) must not allocate a
 // slot per frame of the jump.
 struct FramedTrack {
   const Actor* actor = nullptr;
-  std::vector<std::pair<int64_t, const ActorState*>> frames;  // Ascending, unique.
+  std::vector<input::GridStep> frames;  // Ascending, unique.
 
-  const ActorState* At(int64_t frame) const {
+  const input::GridState* At(int64_t frame) const {
     auto it = std::lower_bound(frames.begin(), frames.end(), frame,
-                               [](const auto& e, int64_t f) { return e.first < f; });
-    return it != frames.end() && it->first == frame ? it->second : nullptr;
+                               [](const input::GridStep& e, int64_t f) { return e.step < f; });
+    return it != frames.end() && it->step == frame ? &it->state : nullptr;
   }
   // Maximal runs of consecutive frames, as [first, last].
   std::vector<std::pair<int64_t, int64_t>> Runs() const {
     std::vector<std::pair<int64_t, int64_t>> runs;
-    for (const auto& [f, s] : frames) {
-      if (!runs.empty() && runs.back().second + 1 == f) {
-        runs.back().second = f;
+    for (const input::GridStep& s : frames) {
+      if (!runs.empty() && runs.back().second + 1 == s.step) {
+        runs.back().second = s.step;
       } else {
-        runs.emplace_back(f, f);
+        runs.emplace_back(s.step, s.step);
       }
     }
     return runs;
@@ -40,8 +41,8 @@ struct FramedTrack {
 
 }  // namespace
 
-std::vector<Window> MakeWindows(const Scene& scene, const WindowOptions& options) {
-  std::vector<Window> windows;
+std::vector<input::Window> MakeWindows(const Scene& scene, const WindowOptions& options) {
+  std::vector<input::Window> windows;
   if (scene.actors.empty() || options.past_steps < 1 || options.future_steps < 0 ||
       options.stride_steps < 1) {
     return windows;
@@ -53,25 +54,15 @@ std::vector<Window> MakeWindows(const Scene& scene, const WindowOptions& options
   const double dt = options.dt;
   std::vector<FramedTrack> tracks;
   tracks.reserve(scene.actors.size());
+  std::vector<input::TimedState> timed;
   for (const Actor& a : scene.actors) {
+    timed.clear();
+    for (const ActorState& s : a.states) timed.push_back({s.t, s.x, s.y, s.heading, s.vx, s.vy});
     FramedTrack ft;
     ft.actor = &a;
-    for (const ActorState& s : a.states) {
-      const double exact = (s.t - t0) / dt;
-      if (!std::isfinite(exact) || std::abs(exact) > 9e15) continue;  // Beyond int64 frames.
-      const int64_t frame = std::llround(exact);
-      if (std::abs(exact - static_cast<double>(frame)) > options.grid_tolerance) continue;
-      // States before the actor's first kept frame are out of order: dropped.
-      if (!ft.frames.empty() && frame < ft.frames.front().first) continue;
-      ft.frames.emplace_back(frame, &s);
-    }
+    ft.frames = input::ResampleToGrid(timed, t0, dt, 0, std::numeric_limits<int64_t>::max(),
+                                      options.resample);
     if (ft.frames.empty()) continue;
-    // The first state of a frame wins (stable sort, then unique).
-    std::stable_sort(ft.frames.begin(), ft.frames.end(),
-                     [](const auto& x, const auto& y) { return x.first < y.first; });
-    ft.frames.erase(std::unique(ft.frames.begin(), ft.frames.end(),
-                                [](const auto& x, const auto& y) { return x.first == y.first; }),
-                    ft.frames.end());
     tracks.push_back(std::move(ft));
   }
 
@@ -81,7 +72,7 @@ std::vector<Window> MakeWindows(const Scene& scene, const WindowOptions& options
   std::sort(focal.begin(), focal.end());
   auto is_target_kind = [&](const Actor& a) {
     switch (options.targets) {
-      case TargetRule::kVehiclesFullyObserved: return IsVehicleType(a.type);
+      case TargetRule::kVehiclesFullyObserved: return input::IsVehicleType(a.type);
       case TargetRule::kFocalOnly: return std::binary_search(focal.begin(), focal.end(), a.id);
       case TargetRule::kAllFullyObserved: return true;
     }
@@ -113,7 +104,7 @@ std::vector<Window> MakeWindows(const Scene& scene, const WindowOptions& options
   }
 
   for (const auto& [present, target_tracks] : targets_at) {
-    Window w;
+    input::Window w;
     w.id = absl::StrFormat("%s@%d", scene.recording_id, present);
     w.source = scene.source;
     w.recording_id = scene.recording_id;
@@ -132,16 +123,14 @@ std::vector<Window> MakeWindows(const Scene& scene, const WindowOptions& options
     }
     for (size_t k = 0; k < order.size(); ++k) {
       const FramedTrack& ft = tracks[order[k]];
-      WindowTrack t;
+      input::WindowTrack t;
       t.id = ft.actor->id;
       t.type = ft.actor->type;
       t.length = ft.actor->length;
       t.width = ft.actor->width;
       t.steps.resize(past + future);
       for (int i = 0; i < past + future; ++i) {
-        const ActorState* s = ft.At(present - past + 1 + i);
-        if (s == nullptr) continue;
-        t.steps[i] = {true, s->x, s->y, s->heading, s->vx, s->vy};
+        if (const input::GridState* s = ft.At(present - past + 1 + i)) t.steps[i] = *s;
       }
       w.tracks.push_back(std::move(t));
       if (k < target_tracks.size()) w.target_indices.push_back(static_cast<int>(k));
@@ -149,20 +138,6 @@ std::vector<Window> MakeWindows(const Scene& scene, const WindowOptions& options
     windows.push_back(std::move(w));
   }
   return windows;
-}
-
-Window WithPastSteps(const Window& window, int past_steps) {
-  Window out = window;
-  out.past_steps = past_steps;
-  const int shift = past_steps - window.past_steps;  // > 0: steps to prepend.
-  for (WindowTrack& t : out.tracks) {
-    if (shift > 0) {
-      t.steps.insert(t.steps.begin(), static_cast<size_t>(shift), GridState{});
-    } else if (shift < 0) {
-      t.steps.erase(t.steps.begin(), t.steps.begin() + std::min<ptrdiff_t>(-shift, std::ssize(t.steps)));
-    }
-  }
-  return out;
 }
 
 }  // namespace lanercnn::scenes

@@ -33,6 +33,7 @@ void AdminService::FillStatus(ServerCore& core, bool include_maps, v1::ServerSta
     }
   }
   s.set_map_refresh_interval_seconds(core.config().map_refresh_interval_seconds);
+  s.set_keep_map_versions(core.config().keep_map_versions);
   *s.mutable_limits() = ToProto(core.config().limits);
   *s.mutable_forecast_policy() = ToProto(core.config().forecast_policy);
   s.set_auth_required_for_writes(core.auth().token_required());

@@ -6,7 +6,6 @@
 #include <fstream>
 #include <functional>
 #include <map>
-#include <nlohmann/json.hpp>
 #include <optional>
 #include <sstream>
 #include <thread>
@@ -15,182 +14,157 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "lanercnn/base/json_fields.h"
 
 namespace lanercnn::server {
 namespace {
 
-using Json = nlohmann::json;
+using base::Json;
+using base::JsonFieldError;
+using base::JsonFields;
 
-absl::Status TypeError(const std::string& key, const char* expected) {
-  return absl::InvalidArgumentError(absl::StrFormat("config key %s: expected %s", key, expected));
+constexpr char kWhat[] = "server config";
+
+JsonFields<ServerLimits> LimitsFields() {
+  JsonFields<ServerLimits> f(kWhat);
+  f.Integer("max_actors_per_request", &ServerLimits::max_actors_per_request)
+      .Integer("max_states_per_actor", &ServerLimits::max_states_per_actor)
+      .Integer("max_receive_message_bytes", &ServerLimits::max_receive_message_bytes)
+      .Integer("max_queue_depth", &ServerLimits::max_queue_depth)
+      .Integer("max_predict_streams", &ServerLimits::max_predict_streams)
+      .Integer("max_pending_stream_ticks", &ServerLimits::max_pending_stream_ticks)
+      .Integer("default_num_modes", &ServerLimits::default_num_modes)
+      .Integer("max_map_bytes", &ServerLimits::max_map_bytes)
+      .Integer("max_query_results", &ServerLimits::max_query_results)
+      .Number("max_query_radius", &ServerLimits::max_query_radius)
+      .Integer("max_list_page_size", &ServerLimits::max_list_page_size)
+      .Number("max_distance_from_map", &ServerLimits::max_distance_from_map)
+      .Integer("max_batch_items", &ServerLimits::max_batch_items)
+      .Integer("max_batch_actors", &ServerLimits::max_batch_actors);
+  return f;
 }
 
-// One JSON object's keys applied through setters; unknown keys are errors.
-class ObjectReader {
- public:
-  using Setter = std::function<absl::Status(const Json&, const std::string& key)>;
-  ObjectReader(std::string prefix) : prefix_(std::move(prefix)) {}
-
-  void Int(const char* name, int& out) {
-    setters_[name] = [&out](const Json& v, const std::string& key) {
-      if (!v.is_number_integer()) return TypeError(key, "an integer");
-      const auto x = v.get<int64_t>();
-      if (x < INT32_MIN || x > INT32_MAX) return TypeError(key, "a 32-bit integer");
-      out = static_cast<int>(x);
-      return absl::OkStatus();
-    };
-  }
-  void Int64(const char* name, int64_t& out) {
-    setters_[name] = [&out](const Json& v, const std::string& key) {
-      if (!v.is_number_integer()) return TypeError(key, "an integer");
-      out = v.get<int64_t>();
-      return absl::OkStatus();
-    };
-  }
-  void Double(const char* name, double& out) {
-    setters_[name] = [&out](const Json& v, const std::string& key) {
-      if (!v.is_number()) return TypeError(key, "a number");
-      out = v.get<double>();
-      return absl::OkStatus();
-    };
-  }
-  void Bool(const char* name, bool& out) {
-    setters_[name] = [&out](const Json& v, const std::string& key) {
-      if (!v.is_boolean()) return TypeError(key, "true or false");
-      out = v.get<bool>();
-      return absl::OkStatus();
-    };
-  }
-  void String(const char* name, std::string& out) {
-    setters_[name] = [&out](const Json& v, const std::string& key) {
-      if (!v.is_string()) return TypeError(key, "a string");
-      out = v.get<std::string>();
-      return absl::OkStatus();
-    };
-  }
-  void Custom(const char* name, Setter setter) { setters_[name] = std::move(setter); }
-
-  absl::Status Apply(const Json& object) const {
-    if (!object.is_object()) {
-      return absl::InvalidArgumentError(absl::StrFormat("config%s: expected an object",
-                                                        prefix_.empty() ? "" : " key " + prefix_));
-    }
-    for (const auto& [name, value] : object.items()) {
-      const std::string key = prefix_.empty() ? name : prefix_ + "." + name;
-      const auto it = setters_.find(name);
-      if (it == setters_.end()) {
-        return absl::InvalidArgumentError(absl::StrFormat("config key %s: unknown key", key));
-      }
-      if (absl::Status s = it->second(value, key); !s.ok()) return s;
-    }
-    return absl::OkStatus();
-  }
-
- private:
-  std::string prefix_;
-  std::map<std::string, Setter> setters_;
-};
-
-absl::Status ApplyLimits(const Json& j, ServerLimits& l) {
-  ObjectReader r("limits");
-  r.Int("max_actors_per_request", l.max_actors_per_request);
-  r.Int("max_states_per_actor", l.max_states_per_actor);
-  r.Int64("max_receive_message_bytes", l.max_receive_message_bytes);
-  r.Int("max_queue_depth", l.max_queue_depth);
-  r.Int("max_predict_streams", l.max_predict_streams);
-  r.Int("max_pending_stream_ticks", l.max_pending_stream_ticks);
-  r.Int("default_num_modes", l.default_num_modes);
-  r.Int64("max_map_bytes", l.max_map_bytes);
-  r.Int("max_query_results", l.max_query_results);
-  r.Double("max_query_radius", l.max_query_radius);
-  r.Int("max_list_page_size", l.max_list_page_size);
-  r.Double("max_distance_from_map", l.max_distance_from_map);
-  r.Int("max_batch_items", l.max_batch_items);
-  r.Int("max_batch_actors", l.max_batch_actors);
-  return r.Apply(j);
+JsonFields<ModelVersionPolicy> VersionPolicyFields() {
+  JsonFields<ModelVersionPolicy> f(kWhat);
+  f.Integer("latest", &ModelVersionPolicy::latest)
+      .IntegerList<int64_t>("specific", &ModelVersionPolicy::specific, INT64_MIN, INT64_MAX);
+  return f;
 }
 
-absl::Status ApplyVersionPolicy(const Json& j, ModelVersionPolicy& p) {
-  ObjectReader r("model_version_policy");
-  r.Int("latest", p.latest);
-  r.Custom("specific", [&p](const Json& v, const std::string& key) {
-    if (!v.is_array()) return TypeError(key, "an array of version numbers");
-    std::vector<int64_t> versions;
-    for (const Json& e : v) {
-      if (!e.is_number_integer()) return TypeError(key, "an array of version numbers");
-      versions.push_back(e.get<int64_t>());
-    }
-    p.specific = std::move(versions);
-    return absl::OkStatus();
-  });
-  return r.Apply(j);
-}
-
-absl::Status ApplyModelLabels(const Json& j, std::map<std::string, int64_t>& labels) {
-  if (!j.is_object()) return TypeError("model_labels", "an object of label -> version");
+absl::Status ReadModelLabels(const Json& j, const std::string& path, ServerConfig& c) {
+  if (!j.is_object()) return JsonFieldError(kWhat, path, "must be an object of label -> version");
   std::map<std::string, int64_t> out;
   for (const auto& [name, value] : j.items()) {
-    if (!value.is_number_integer()) {
-      return TypeError("model_labels." + name, "an integer version");
-    }
-    out[name] = value.get<int64_t>();
+    auto v = base::ReadJsonInt(value, kWhat, path + "." + name, INT64_MIN, INT64_MAX);
+    if (!v.ok()) return v.status();
+    out[name] = *v;
   }
-  labels = std::move(out);
+  c.model_labels = std::move(out);
   return absl::OkStatus();
 }
 
-absl::Status ApplyPolicy(const Json& j, ForecastPolicy& p) {
-  ObjectReader r("forecast_policy");
-  r.Custom("forecast_actor_types", [&p](const Json& v, const std::string& key) {
-    if (!v.is_array()) return TypeError(key, "an array of actor type names");
-    std::vector<v1::ActorType> types;
-    for (const Json& e : v) {
-      if (!e.is_string()) return TypeError(key, "an array of actor type names");
-      v1::ActorType t;
-      if (absl::Status s = ParseActorType(e.get<std::string>(), t); !s.ok()) {
-        return absl::InvalidArgumentError(absl::StrFormat("config key %s: %s", key, s.message()));
-      }
-      types.push_back(t);
+absl::Status ReadActorTypes(const Json& j, const std::string& path, ForecastPolicy& p) {
+  if (!j.is_array()) return JsonFieldError(kWhat, path, "must be an array of actor type names");
+  std::vector<v1::ActorType> types;
+  for (size_t i = 0; i < j.size(); ++i) {
+    const std::string entry = absl::StrFormat("%s[%d]", path, i);
+    auto name = base::ReadJsonString(j[i], kWhat, entry);
+    if (!name.ok()) return name.status();
+    v1::ActorType t;
+    if (absl::Status s = ParseActorType(*name, t); !s.ok()) {
+      return JsonFieldError(kWhat, entry, absl::StrFormat("is not valid: %s", s.message()));
     }
-    p.forecast_actor_types = std::move(types);
-    return absl::OkStatus();
-  });
-  r.Custom("kinematic_forecasts", [&p](const Json& v, const std::string& key) {
-    if (!v.is_object()) {
-      return TypeError(key, "an object of actor type name -> \"constant_velocity\" or \"ctrv\"");
-    }
-    std::vector<KinematicForecast> forecasts;
-    for (const auto& [type_name, forecaster] : v.items()) {
-      KinematicForecast f;
-      if (absl::Status s = ParseActorType(type_name, f.type); !s.ok()) {
-        return absl::InvalidArgumentError(absl::StrFormat("config key %s: %s", key, s.message()));
-      }
-      if (!forecaster.is_string()) return TypeError(key + "." + type_name, "a forecaster name");
-      if (absl::Status s = ParseForecastMethod(forecaster.get<std::string>(), f.method);
-          !s.ok()) {
-        return absl::InvalidArgumentError(
-            absl::StrFormat("config key %s.%s: %s", key, type_name, s.message()));
-      }
-      forecasts.push_back(f);
-    }
-    p.kinematic_forecasts = std::move(forecasts);
-    return absl::OkStatus();
-  });
-  r.Int("min_history_states", p.min_history_states);
-  r.Int("max_state_age_ms", p.max_state_age_ms);
-  r.Bool("skip_stationary", p.skip_stationary);
-  r.Double("stationary_max_displacement", p.stationary_max_displacement);
-  r.Double("max_lane_distance", p.max_lane_distance);
-  r.Int("min_lane_roi_segments", p.min_lane_roi_segments);
-  return r.Apply(j);
+    types.push_back(t);
+  }
+  p.forecast_actor_types = std::move(types);
+  return absl::OkStatus();
 }
 
-absl::Status ApplyTls(const Json& j, TlsConfig& t) {
-  ObjectReader r("tls");
-  r.String("cert_file", t.cert_file);
-  r.String("key_file", t.key_file);
-  r.String("client_ca_file", t.client_ca_file);
-  return r.Apply(j);
+absl::Status ReadKinematicForecasts(const Json& j, const std::string& path, ForecastPolicy& p) {
+  if (!j.is_object()) {
+    return JsonFieldError(kWhat, path,
+                          "must be an object of actor type name -> \"constant_velocity\" or "
+                          "\"ctrv\"");
+  }
+  std::vector<KinematicForecast> forecasts;
+  for (const auto& [type_name, forecaster] : j.items()) {
+    const std::string entry = path + "." + type_name;
+    KinematicForecast f;
+    if (absl::Status s = ParseActorType(type_name, f.type); !s.ok()) {
+      return JsonFieldError(kWhat, entry, absl::StrFormat("is not valid: %s", s.message()));
+    }
+    auto method = base::ReadJsonString(forecaster, kWhat, entry);
+    if (!method.ok()) return method.status();
+    if (absl::Status s = ParseForecastMethod(*method, f.method); !s.ok()) {
+      return JsonFieldError(kWhat, entry, absl::StrFormat("is not valid: %s", s.message()));
+    }
+    forecasts.push_back(f);
+  }
+  p.kinematic_forecasts = std::move(forecasts);
+  return absl::OkStatus();
+}
+
+JsonFields<ForecastPolicy> PolicyFields() {
+  JsonFields<ForecastPolicy> f(kWhat);
+  f.Custom("forecast_actor_types", ReadActorTypes)
+      .Custom("kinematic_forecasts", ReadKinematicForecasts)
+      .Integer("min_history_states", &ForecastPolicy::min_history_states)
+      .Integer("max_state_age_ms", &ForecastPolicy::max_state_age_ms)
+      .Flag("skip_stationary", &ForecastPolicy::skip_stationary)
+      .Number("stationary_max_displacement", &ForecastPolicy::stationary_max_displacement)
+      .Number("max_lane_distance", &ForecastPolicy::max_lane_distance)
+      .Integer("min_lane_roi_segments", &ForecastPolicy::min_lane_roi_segments);
+  return f;
+}
+
+JsonFields<TlsConfig> TlsFields() {
+  JsonFields<TlsConfig> f(kWhat);
+  f.Text("cert_file", &TlsConfig::cert_file)
+      .Text("key_file", &TlsConfig::key_file)
+      .Text("client_ca_file", &TlsConfig::client_ca_file);
+  return f;
+}
+
+// Types only: the ranges are ValidateConfig's, checked after flags and the
+// environment have had their say.
+const JsonFields<ServerConfig>& ConfigFields() {
+  static const auto* fields = [] {
+    auto* f = new JsonFields<ServerConfig>(kWhat);
+    f->Text("listen", &ServerConfig::listen)
+        .Text("store", &ServerConfig::store)
+        .Flag("read_only", &ServerConfig::read_only)
+        .Text("weights", &ServerConfig::weights)
+        .Text("model_repository", &ServerConfig::model_repository)
+        .Object("model_version_policy", &ServerConfig::model_version_policy,
+                VersionPolicyFields())
+        .Custom("model_labels", ReadModelLabels)
+        .Integer("workers", &ServerConfig::workers)
+        .Integer("engine_threads", &ServerConfig::engine_threads)
+        .Integer("map_workers", &ServerConfig::map_workers)
+        .Integer("region_cache_bytes", &ServerConfig::region_cache_bytes)
+        .Number("region_tile_m", &ServerConfig::region_tile_m)
+        .Number("map_refresh_interval_seconds", &ServerConfig::map_refresh_interval_seconds)
+        .Integer("keep_map_versions", &ServerConfig::keep_map_versions)
+        .Custom("auth_token",
+                [](const Json&, const std::string& path, ServerConfig&) {
+                  return JsonFieldError(kWhat, path,
+                                        "is not read from a config: put the token in a file and "
+                                        "name it with auth_token_file (or set "
+                                        "LANERCNN_AUTH_TOKEN)");
+                })
+        .Text("auth_token_file", &ServerConfig::auth_token_file)
+        .Object("tls", &ServerConfig::tls, TlsFields())
+        .Text("metrics_listen", &ServerConfig::metrics_listen)
+        .Number("drain_timeout_seconds", &ServerConfig::drain_timeout_seconds)
+        .Number("max_connection_age_seconds", &ServerConfig::max_connection_age_seconds)
+        .Text("log_level", &ServerConfig::log_level)
+        .Text("log_format", &ServerConfig::log_format)
+        .Flag("reflection", &ServerConfig::reflection)
+        .Object("limits", &ServerConfig::limits, LimitsFields())
+        .Object("forecast_policy", &ServerConfig::forecast_policy, PolicyFields());
+    return f;
+  }();
+  return *fields;
 }
 
 absl::Status Range(bool ok, const char* key, const char* rule) {
@@ -228,44 +202,9 @@ absl::Status ParseForecastMethod(std::string_view name, v1::ForecastMethod& out)
 }
 
 absl::Status ParseConfigJson(std::string_view text, ServerConfig& c) {
-  const Json j = Json::parse(text.begin(), text.end(), nullptr, /*allow_exceptions=*/false);
-  if (j.is_discarded()) return absl::InvalidArgumentError("config: not valid JSON");
-  ObjectReader r("");
-  r.String("listen", c.listen);
-  r.String("store", c.store);
-  r.Bool("read_only", c.read_only);
-  r.String("weights", c.weights);
-  r.String("model_repository", c.model_repository);
-  r.Custom("model_version_policy", [&c](const Json& v, const std::string&) {
-    return ApplyVersionPolicy(v, c.model_version_policy);
-  });
-  r.Custom("model_labels", [&c](const Json& v, const std::string&) {
-    return ApplyModelLabels(v, c.model_labels);
-  });
-  r.Int("workers", c.workers);
-  r.Int("engine_threads", c.engine_threads);
-  r.Int("map_workers", c.map_workers);
-  r.Int64("region_cache_bytes", c.region_cache_bytes);
-  r.Double("region_tile_m", c.region_tile_m);
-  r.Double("map_refresh_interval_seconds", c.map_refresh_interval_seconds);
-  r.Custom("auth_token", [](const Json&, const std::string& key) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "config key %s: put the token in a file and name it with auth_token_file (or set "
-        "LANERCNN_AUTH_TOKEN)",
-        key));
-  });
-  r.String("auth_token_file", c.auth_token_file);
-  r.Custom("tls", [&c](const Json& v, const std::string&) { return ApplyTls(v, c.tls); });
-  r.String("metrics_listen", c.metrics_listen);
-  r.Double("drain_timeout_seconds", c.drain_timeout_seconds);
-  r.Double("max_connection_age_seconds", c.max_connection_age_seconds);
-  r.String("log_level", c.log_level);
-  r.String("log_format", c.log_format);
-  r.Bool("reflection", c.reflection);
-  r.Custom("limits", [&c](const Json& v, const std::string&) { return ApplyLimits(v, c.limits); });
-  r.Custom("forecast_policy",
-           [&c](const Json& v, const std::string&) { return ApplyPolicy(v, c.forecast_policy); });
-  return r.Apply(j);
+  auto j = base::ParseJsonObject(text, kWhat);
+  if (!j.ok()) return j.status();
+  return ConfigFields().Read(*j, c);
 }
 
 absl::Status LoadConfigFile(const std::string& path, ServerConfig& config) {
@@ -294,6 +233,8 @@ absl::Status ValidateConfig(const ServerConfig& c) {
             "region_tile_m", "in [1, 10000]"),
       Range(std::isfinite(c.map_refresh_interval_seconds) && c.map_refresh_interval_seconds >= 0,
             "map_refresh_interval_seconds", ">= 0"),
+      Range(c.keep_map_versions >= 1 && c.keep_map_versions <= 1000, "keep_map_versions",
+            "in [1, 1000]"),
       Range(c.tls.cert_file.empty() == c.tls.key_file.empty(), "tls.key_file",
             "set together with tls.cert_file"),
       Range(c.tls.client_ca_file.empty() || !c.tls.cert_file.empty(), "tls.client_ca_file",

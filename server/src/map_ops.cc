@@ -3,6 +3,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <optional>
+#include <vector>
 
 #include "absl/strings/str_format.h"
 #include "lanercnn/mapdb/importer.h"
@@ -121,8 +125,8 @@ double MapOps::TotalLength(const std::string& map_id, int64_t version) {
     auto it = lengths_.find({map_id, version});
     if (it != lengths_.end()) return it->second;
   }
-  auto index = lanes_.Get(map_id);
-  if (!index.ok() || (*index)->version() != version) return -1;
+  auto index = lanes_.Get(map_id, version);
+  if (!index.ok()) return -1;
   std::lock_guard<std::mutex> lock(length_mutex_);
   lengths_[{map_id, version}] = (*index)->total_length();
   return (*index)->total_length();
@@ -150,6 +154,41 @@ RpcError MapOps::List(const v1::ListMapsRequest& r, v1::ListMapsResponse& out) {
   return RpcError{};
 }
 
+RpcError MapOps::ListVersions(const v1::ListMapVersionsRequest& r,
+                              v1::ListMapVersionsResponse& out) {
+  RpcError e;
+  if (absl::Status s = mapdb::ValidateMapId(r.map_id()); !s.ok()) {
+    e.AddViolation("map_id", std::string(s.message()));
+  }
+  if (r.page_size() < 0) e.AddViolation("page_size", "must be >= 0");
+  if (!e.violations.empty()) return InvalidArgument(std::move(e.violations));
+  const int size = std::min(r.page_size() == 0 ? 100 : r.page_size(), limits_.max_list_page_size);
+  // A token is the last version of the previous page, bound to the map id.
+  const std::string prefix = "lv1:" + Hex(r.map_id()) + ":";
+  int64_t before = INT64_MAX;
+  if (!r.page_token().empty()) {
+    long long v = 0;
+    char extra = 0;
+    if (r.page_token().rfind(prefix, 0) != 0 ||
+        std::sscanf(r.page_token().c_str() + prefix.size(), "%lld%c", &v, &extra) != 1 || v < 1) {
+      return BadPageToken("not a ListMapVersions page token of this map id");
+    }
+    before = v;
+  }
+  auto versions = store_.ListMapVersions(r.map_id());
+  if (!versions.ok()) return StoreError(versions.status(), r.map_id());
+  for (const mapdb::MapInfo& m : *versions) {  // Newest first.
+    if (m.version >= before) continue;
+    if (out.versions_size() == size) {
+      out.set_next_page_token(
+          absl::StrFormat("%s%d", prefix, out.versions(out.versions_size() - 1).version()));
+      break;
+    }
+    *out.add_versions() = ToProto(m, TotalLength(m.map_id, m.version));
+  }
+  return RpcError{};
+}
+
 RpcError MapOps::All(int limit, std::vector<v1::MapInfo>& out, int64_t& count) {
   auto maps = store_.ListMaps();
   if (!maps.ok()) return FromAbsl(maps.status());
@@ -163,8 +202,11 @@ RpcError MapOps::All(int limit, std::vector<v1::MapInfo>& out, int64_t& count) {
 
 RpcError MapOps::Get(const v1::GetMapRequest& r, v1::MapInfo& out) {
   if (RpcError e = CheckMapId(r.map_id(), "map_id"); !e.ok()) return e;
-  auto info = store_.GetMap(r.map_id());
-  if (!info.ok()) return StoreError(info.status(), r.map_id());
+  if (r.has_version() && r.version() < 1) return InvalidField("version", "must be >= 1 when set");
+  const std::optional<int64_t> version =
+      r.has_version() ? std::optional<int64_t>(r.version()) : std::nullopt;
+  auto info = store_.GetMap(r.map_id(), version);
+  if (!info.ok()) return catalog_.LookupError(info.status(), r.map_id(), version);
   out = ToProto(*info, TotalLength(info->map_id, info->version));
   return RpcError{};
 }
@@ -177,19 +219,31 @@ RpcError MapOps::Delete(const v1::DeleteMapRequest& r, v1::DeleteMapResponse& ou
   if (r.has_expected_version() && r.expected_version() < 1) {
     e.AddViolation("expected_version", "must be >= 1 when set");
   }
+  if (r.has_version() && r.version() < 1) e.AddViolation("version", "must be >= 1 when set");
   if (!e.violations.empty()) return InvalidArgument(std::move(e.violations));
   std::lock_guard<std::mutex> lock(write_mutex_);
-  auto info = store_.GetMap(r.map_id());
-  if (!info.ok()) return StoreError(info.status(), r.map_id());
-  if (r.has_expected_version() && r.expected_version() != info->version) {
-    return VersionConflict(r.map_id(), r.expected_version(), info->version);
+  auto held = store_.ListMapVersions(r.map_id());  // Newest first.
+  if (!held.ok()) return StoreError(held.status(), r.map_id());
+  const int64_t latest = held->front().version;
+  if (r.has_expected_version() && r.expected_version() != latest) {
+    return VersionConflict(r.map_id(), r.expected_version(), latest);
   }
-  if (absl::Status s = store_.DeleteMap(r.map_id()); !s.ok()) return StoreError(s, r.map_id());
-  catalog_.Invalidate(r.map_id());
-  regions_.Forget(r.map_id());
-  lanes_.Forget(r.map_id());
   out.set_map_id(r.map_id());
-  out.set_deleted_version(info->version);
+  if (r.has_version()) {
+    if (absl::Status s = store_.DeleteMapVersion(r.map_id(), r.version()); !s.ok()) {
+      return catalog_.LookupError(s, r.map_id(), r.version());
+    }
+    out.add_deleted_versions(r.version());
+  } else {
+    if (absl::Status s = store_.DeleteMap(r.map_id()); !s.ok()) return StoreError(s, r.map_id());
+    for (const mapdb::MapInfo& m : *held) out.add_deleted_versions(m.version);
+  }
+  out.set_deleted_version(out.deleted_versions(0));
+  catalog_.Invalidate(r.map_id());
+  const std::optional<int64_t> one =
+      r.has_version() ? std::optional<int64_t>(r.version()) : std::nullopt;
+  regions_.Forget(r.map_id(), one);
+  lanes_.Forget(r.map_id(), one);
   return RpcError{};
 }
 
@@ -261,24 +315,20 @@ RpcError MapOps::Query(const v1::QueryLanesRequest& r, v1::QueryLanesResponse& o
     offset = o;
   }
 
-  auto index = lanes_.Get(r.map_id());
-  if (!index.ok()) return StoreError(index.status(), r.map_id());
-  const LaneIndex& lanes = **index;
-  auto unavailable = [&](int64_t want) {
-    RpcError u;
-    u.code = absl::StatusCode::kFailedPrecondition;
-    u.reason = v1::ERROR_REASON_MAP_VERSION_UNAVAILABLE;
-    u.message = absl::StrFormat("map '%s' version %d is not held (current version %d)%s",
-                                r.map_id(), want, lanes.version(),
-                                r.page_token().empty() ? "" : "; restart without page_token");
-    u.metadata["map_id"] = r.map_id();
-    u.metadata["requested_version"] = std::to_string(want);
-    u.metadata["available_version"] = std::to_string(lanes.version());
-    return u;
-  };
-  if (r.has_map_version() && r.map_version() != lanes.version())
-    return unavailable(r.map_version());
-  if (token_version != 0 && token_version != lanes.version()) return unavailable(token_version);
+  // A page token pins the version of the first page (the fingerprint binds
+  // map_version too, so a pinned request's token names the same version).
+  std::optional<int64_t> want;
+  if (r.has_map_version()) want = r.map_version();
+  if (token_version != 0) want = token_version;
+  auto index = lanes_.Get(r.map_id(), want);
+  if (!index.ok()) {
+    if (absl::IsNotFound(index.status()) && want) {
+      return catalog_.VersionUnavailable(
+          r.map_id(), *want, r.page_token().empty() ? "" : "; restart without page_token");
+    }
+    return StoreError(index.status(), r.map_id());
+  }
+  const mapdb::LaneIndex& lanes = **index;
 
   out.set_map_id(r.map_id());
   out.set_map_version(lanes.version());
@@ -292,7 +342,7 @@ RpcError MapOps::Query(const v1::QueryLanesRequest& r, v1::QueryLanesResponse& o
   // least one lane, thinned when that lane alone is over the bound.
   size_t bytes = 0;
   for (size_t i = offset; i < hits.size() && out.lanes_size() < page; ++i) {
-    v1::Lane lane = lanes.ToProto(hits[i].first, r.include_boundaries());
+    v1::Lane lane = LaneToProto(lanes, hits[i].first, r.include_boundaries());
     if (r.has_circle()) lane.set_distance(hits[i].second);
     ThinToFit(lane, kMaxQueryPageBytes);
     const size_t lane_bytes = lane.ByteSizeLong() + 8;  // The field's tag and length.
@@ -534,14 +584,19 @@ RpcError MapOps::Upload::Commit(const std::function<RpcError()>& abandoned,
     return VersionConflict(h.map_id(), h.expected_version(), previous);
   }
   if (RpcError e = abandoned(); !e.ok()) return e;
-  auto info = ops_.store_.Ingest(request, *graph);
+  std::vector<int64_t> pruned;
+  auto info = ops_.store_.Ingest(request, *graph, nullptr, &pruned);
   if (!info.ok()) {
     if (absl::IsInvalidArgument(info.status())) return parse_error(info.status());
     return FromAbsl(info.status());
   }
+  // The versions still held keep their cached regions and lanes.
   ops_.catalog_.Invalidate(h.map_id());
-  ops_.regions_.Forget(h.map_id());
-  ops_.lanes_.Forget(h.map_id());
+  for (int64_t v : pruned) {
+    ops_.regions_.Forget(h.map_id(), v);
+    ops_.lanes_.Forget(h.map_id(), v);
+    out.add_pruned_versions(v);
+  }
 
   out.set_map_id(info->map_id);
   out.set_version(info->version);

@@ -193,4 +193,12 @@ grpc::ServerUnaryReactor* MapServiceImpl::QueryLanes(grpc::CallbackServerContext
       [this](const auto& in, auto& out) { return core_.maps().Query(in, out); });
 }
 
+grpc::ServerUnaryReactor* MapServiceImpl::ListMapVersions(grpc::CallbackServerContext* context,
+                                                          const grpc::ByteBuffer* request,
+                                                          grpc::ByteBuffer* response) {
+  return StartMapCall<v1::ListMapVersionsRequest, v1::ListMapVersionsResponse>(
+      core_, context, "ListMapVersions", request, response, Access::kRead,
+      [this](const auto& in, auto& out) { return core_.maps().ListVersions(in, out); });
+}
+
 }  // namespace lanercnn::server

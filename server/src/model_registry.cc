@@ -67,8 +67,8 @@ mapdb::RegionGraph SyntheticRegion() {
   return mapdb::RegionGraph(std::move(data));
 }
 
-scenes::Window SyntheticWindow(const model::ModelConfig& config) {
-  scenes::Window w;
+input::Window SyntheticWindow(const model::ModelConfig& config) {
+  input::Window w;
   w.id = "warmup";
   w.map_id = "warmup";
   w.past_steps = config.past_steps;
@@ -76,9 +76,9 @@ scenes::Window SyntheticWindow(const model::ModelConfig& config) {
   w.dt = config.dt;
   const double starts[3][3] = {{10.0, 0.0, 8.0}, {14.0, 3.5, 6.0}, {25.0, 0.0, 2.0}};
   for (int a = 0; a < 3; ++a) {
-    scenes::WindowTrack t;
+    input::WindowTrack t;
     t.id = absl::StrFormat("warmup-%d", a);
-    t.type = scenes::ActorType::kVehicle;
+    t.type = input::ActorType::kVehicle;
     t.steps.resize(config.past_steps + config.future_steps);
     for (int i = 0; i < config.past_steps; ++i) {
       const double tt = (i - (config.past_steps - 1)) * config.dt;
@@ -97,7 +97,7 @@ scenes::Window SyntheticWindow(const model::ModelConfig& config) {
 
 absl::Status Warmup(const model::Engine& engine) {
   const mapdb::RegionGraph region = SyntheticRegion();
-  const scenes::Window window = SyntheticWindow(engine.config());
+  const input::Window window = SyntheticWindow(engine.config());
   const std::vector<int32_t> targets = {0, 1, 2};
   auto out = engine.Predict(window, region, targets);
   if (!out.ok()) {
@@ -144,19 +144,25 @@ std::vector<std::string> ModelSet::LabelsOf(int64_t version) const {
   return out;
 }
 
+// Numbers of nested objects are named by their path, e.g.
+// "sources.interaction.minFDE6"; other values are not metrics.
+void FlattenMetrics(const nlohmann::json& j, const std::string& prefix, int depth,
+                    std::map<std::string, double>& out) {
+  for (const auto& [key, value] : j.items()) {
+    const std::string name = prefix.empty() ? key : prefix + "." + key;
+    if (value.is_number()) {
+      out[name] = value.get<double>();
+    } else if (value.is_object() && depth < 4) {
+      FlattenMetrics(value, name, depth + 1, out);
+    }
+  }
+}
+
 std::map<std::string, double> ParseValMetrics(const std::string& json) {
   std::map<std::string, double> out;
   const auto j = nlohmann::json::parse(json, nullptr, /*allow_exceptions=*/false);
   if (j.is_discarded() || !j.is_object()) return out;
-  for (const auto& [key, value] : j.items()) {
-    if (value.is_number()) {
-      out[key] = value.get<double>();
-    } else if (value.is_object()) {
-      for (const auto& [inner, v] : value.items()) {
-        if (v.is_number()) out[key + "." + inner] = v.get<double>();
-      }
-    }
-  }
+  FlattenMetrics(j, "", 0, out);
   return out;
 }
 

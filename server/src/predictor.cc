@@ -2,11 +2,11 @@
 
 #include <atomic>
 #include <cmath>
-#include <numbers>
 #include <random>
 #include <span>
 
 #include "absl/strings/str_format.h"
+#include "lanercnn/model/decode.h"
 #include "lanercnn/model/kinematics.h"
 #include "lanercnn/model/scene_input.h"
 #include "lanercnn/server/scene_request.h"
@@ -21,25 +21,6 @@ int64_t MicrosBetween(SteadyTime a, SteadyTime b) {
   return std::chrono::duration_cast<std::chrono::microseconds>(b - a).count();
 }
 int64_t Micros(double ms) { return static_cast<int64_t>(std::llround(ms * 1e3)); }
-
-double NormaliseAngle(double a) {
-  a = std::remainder(a, 2 * std::numbers::pi);  // [-pi, pi]
-  if (a <= -std::numbers::pi) a += 2 * std::numbers::pi;
-  return a;
-}
-
-RpcError VersionUnavailable(const std::string& map_id, int64_t requested, int64_t available) {
-  RpcError e;
-  e.code = absl::StatusCode::kFailedPrecondition;
-  e.reason = v1::ERROR_REASON_MAP_VERSION_UNAVAILABLE;
-  e.message =
-      absl::StrFormat("map '%s' version %d is not held by this server (it holds version %d)",
-                      map_id, requested, available);
-  e.metadata["map_id"] = map_id;
-  e.metadata["requested_version"] = std::to_string(requested);
-  e.metadata["available_version"] = std::to_string(available);
-  return e;
-}
 
 // Checks the deadline and cancellation before `stage`. The deadline comes
 // first: gRPC also marks a call cancelled when its deadline passes, and the
@@ -135,14 +116,11 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
 
   // Map.
   trace.stage = "map";
-  auto meta = catalog_.Get(request.map_id());
-  if (!meta.ok()) {
-    if (absl::IsNotFound(meta.status())) return MapNotFound(request.map_id());
-    return FromAbsl(meta.status());
-  }
-  if (request.has_map_version() && request.map_version() != meta->version) {
-    return VersionUnavailable(request.map_id(), request.map_version(), meta->version);
-  }
+  // Resolved once: the region below is read at this version (any held one).
+  const std::optional<int64_t> pinned =
+      request.has_map_version() ? std::optional<int64_t>(request.map_version()) : std::nullopt;
+  auto meta = catalog_.Get(request.map_id(), pinned);
+  if (!meta.ok()) return catalog_.LookupError(meta.status(), request.map_id(), pinned);
   if (RpcError e = CheckMapDistance(request, meta->bounds, config_.limits.max_distance_from_map);
       !e.ok()) {
     return e;
@@ -188,7 +166,7 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
     const mapdb::RegionGraph& graph = *region->region;
     if (graph.map_version() != meta->version) {
       if (request.has_map_version()) {
-        return VersionUnavailable(request.map_id(), request.map_version(), graph.map_version());
+        return catalog_.VersionUnavailable(request.map_id(), request.map_version());  // Pruned.
       }
       response.set_map_version(graph.map_version());  // Re-ingested meanwhile: the newer one.
     }
@@ -196,7 +174,7 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
     // Off the map: no lane near the present position.
     std::vector<int32_t> targets;
     for (int32_t track : scene.targets) {
-      const scenes::GridState& now = scene.window.present(scene.window.tracks[track]);
+      const input::GridState& now = scene.window.present(scene.window.tracks[track]);
       const mapdb::Point2 p{now.x, now.y};
       const std::vector<int32_t> near = graph.Nearest(p, 1);
       const double d = near.empty() ? INFINITY : graph.DistanceTo(near[0], p);
@@ -280,6 +258,8 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
     model::ModeForecast mode;
     mode.probability = 1.0;
     for (const mapdb::Point2& p : path) mode.positions.emplace_back(p.x, p.y);
+    mode.headings = model::WaypointHeadings(scene.window.present(scene.window.tracks[k.track]),
+                                            mode.positions);
     if (!AllFinite(mode)) {
       late_skips.push_back({actor, v1::FORECAST_SKIP_REASON_INTERNAL_ERROR,
                             "the kinematic forecast has non-finite values"});
@@ -300,8 +280,6 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
       out->set_actor_id(actor.id());
       out->set_actor_type(actor.type());
       out->set_method(method_of[i]);
-      const scenes::GridState& now = scene.window.present(scene.window.tracks[f->track_index]);
-      double start_heading = now.heading.value_or(NAN);
       // The network's forecasts have at least num_modes modes; kinematic ones one.
       const int modes = std::min(num_modes, static_cast<int>(f->modes.size()));
       double total = 0.0;
@@ -310,29 +288,13 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
         const model::ModeForecast& mode = f->modes[m];
         v1::ForecastMode* pm = out->add_modes();
         pm->set_probability(total > 0 ? mode.probability / total : 1.0 / modes);
-        double px = now.x, py = now.y;
-        double heading = start_heading;
+        // Headings are the decoder's (model::WaypointHeadings), kinematic modes' too.
         for (size_t k = 0; k < mode.positions.size(); ++k) {
-          const double x = mode.positions[k].x(), y = mode.positions[k].y();
-          if (std::hypot(x - px, y - py) > 1e-3) heading = std::atan2(y - py, x - px);
-          if (!std::isfinite(heading)) {
-            // Not moving and no heading known yet: take the first motion.
-            for (size_t j = k; j < mode.positions.size(); ++j) {
-              const double dx = mode.positions[j].x() - now.x, dy = mode.positions[j].y() - now.y;
-              if (std::hypot(dx, dy) > 1e-3) {
-                heading = std::atan2(dy, dx);
-                break;
-              }
-            }
-            if (!std::isfinite(heading)) heading = 0.0;
-          }
           v1::Waypoint* w = pm->add_waypoints();
           w->set_t(std::round((k + 1) * mc.dt * 1e6) / 1e6);
-          w->set_x(x);
-          w->set_y(y);
-          w->set_heading(NormaliseAngle(heading));
-          px = x;
-          py = y;
+          w->set_x(mode.positions[k].x());
+          w->set_y(mode.positions[k].y());
+          w->set_heading(mode.headings[k]);
         }
       }
       // Sorted by decreasing probability (the engine returns best first;

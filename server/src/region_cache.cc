@@ -112,7 +112,8 @@ absl::StatusOr<RegionLookup> RegionCache::Get(const std::string& map_id, int64_t
 
   ++misses_;
   Loaded loaded = [&]() -> Loaded {
-    auto region = store_.LoadRegion(map_id, Snap(box));
+    auto region = store_.LoadRegion(map_id, Snap(box), {}, version);
+    if (absl::IsNotFound(region.status())) region = store_.LoadRegion(map_id, Snap(box));
     if (!region.ok()) return region.status();
     return std::make_shared<const mapdb::RegionGraph>(*std::move(region));
   }();
@@ -132,11 +133,12 @@ absl::StatusOr<RegionLookup> RegionCache::Get(const std::string& map_id, int64_t
   return RegionLookup{*loaded, false};
 }
 
-void RegionCache::Forget(const std::string& map_id) {
+void RegionCache::Forget(const std::string& map_id, std::optional<int64_t> version) {
   for (auto& shard : shards_) {
     std::lock_guard<std::mutex> lock(shard->mutex);
     for (auto it = shard->map.begin(); it != shard->map.end();) {
-      if (it->first.map_id == map_id && it->second.ready) {
+      if (it->first.map_id == map_id && (!version || it->first.version == *version) &&
+          it->second.ready) {
         shard->lru.erase(it->second.lru);
         shard->bytes -= it->second.bytes;
         bytes_ -= it->second.bytes;

@@ -2,10 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <numbers>
+#include <limits>
 #include <unordered_set>
 
 #include "absl/strings/str_format.h"
+#include "lanercnn/input/resample.h"
 
 namespace lanercnn::server {
 namespace {
@@ -17,110 +18,62 @@ int64_t Age(int64_t ref, int64_t t) {
   return out;
 }
 
-double LerpAngle(double a, double b, double f) {
-  double d = std::remainder(b - a, 2 * std::numbers::pi);
-  return a + f * d;
-}
-
-// The track of one actor on the grid (the present step is invalid when the
-// actor is not observed recently enough; it is then no window track).
-scenes::WindowTrack ResampleActor(const v1::Actor& actor, int64_t ref_us, const GridSpec& grid,
-                                  int64_t max_age_us, int64_t history_us) {
-  scenes::WindowTrack track;
+// The track of one actor on the grid's past steps, by the one resampler (the
+// present step is invalid when the actor is not observed recently enough; it
+// is then no window track). Times are seconds relative to the reference.
+input::WindowTrack ResampleActor(const v1::Actor& actor, int64_t ref_us, const GridSpec& grid,
+                                 int64_t max_age_us, int64_t history_us) {
+  input::WindowTrack track;
   track.id = actor.id();
-  track.type = ToScenesType(actor.type());
+  track.type = ToActorType(actor.type());
   if (actor.has_length()) track.length = actor.length();
   if (actor.has_width()) track.width = actor.width();
   track.steps.resize(grid.past_steps + grid.future_steps);
 
-  // The states inside the history window (times relative to the reference, s).
-  struct S {
-    double t;
-    const v1::ActorState* s;
-  };
-  std::vector<S> states;
+  std::vector<input::TimedState> states;
   for (const v1::ActorState& s : actor.states()) {
     const int64_t age = Age(ref_us, s.timestamp_us());
     if (age < 0 || age > history_us) continue;
-    states.push_back({-1e-6 * static_cast<double>(age), &s});
+    input::TimedState& t = states.emplace_back();
+    t.t = -1e-6 * static_cast<double>(age);
+    t.x = s.x();
+    t.y = s.y();
+    if (s.has_heading()) t.heading = s.heading();
+    if (s.has_vx()) t.vx = s.vx();
+    if (s.has_vy()) t.vy = s.vy();
   }
-  if (states.empty()) return track;
-  const double max_age_s = 1e-6 * static_cast<double>(max_age_us);
-  const S& last = states.back();
-  for (int i = 0; i < grid.past_steps; ++i) {
-    const double g = -(grid.past_steps - 1 - i) * grid.dt;
-    scenes::GridState& out = track.steps[i];
-    const double tol = 1e-6;
-    if (g < states.front().t - tol) continue;  // Before the first state: masked.
-    if (g > last.t + tol) {
-      // After the last state: extrapolate, only within the allowed age.
-      if (-last.t > max_age_s + tol) continue;
-      double vx = 0, vy = 0;
-      if (last.s->has_vx() && last.s->has_vy()) {
-        vx = last.s->vx();
-        vy = last.s->vy();
-      } else if (states.size() >= 2) {
-        const S& prev = states[states.size() - 2];
-        const double dt = last.t - prev.t;
-        vx = (last.s->x() - prev.s->x()) / dt;
-        vy = (last.s->y() - prev.s->y()) / dt;
-      }
-      const double h = g - last.t;
-      out.valid = true;
-      out.x = last.s->x() + vx * h;
-      out.y = last.s->y() + vy * h;
-      if (last.s->has_heading()) out.heading = last.s->heading();
-      if (last.s->has_vx() && last.s->has_vy()) {
-        out.vx = last.s->vx();
-        out.vy = last.s->vy();
-      }
-      continue;
-    }
-    // Between two states (or on one).
-    size_t k = 0;
-    while (k + 1 < states.size() && states[k + 1].t < g - tol) ++k;
-    const S& a = states[k];
-    const S& b = k + 1 < states.size() ? states[k + 1] : states[k];
-    double f = 0.0;
-    if (b.t - a.t > 1e-9) f = std::clamp((g - a.t) / (b.t - a.t), 0.0, 1.0);
-    if (std::abs(g - a.t) <= tol) f = 0.0;
-    if (std::abs(g - b.t) <= tol) f = 1.0;
-    out.valid = true;
-    out.x = a.s->x() + f * (b.s->x() - a.s->x());
-    out.y = a.s->y() + f * (b.s->y() - a.s->y());
-    if (a.s->has_heading() && b.s->has_heading()) {
-      out.heading = LerpAngle(a.s->heading(), b.s->heading(), f);
-    } else if (f <= 0.5 && a.s->has_heading()) {
-      out.heading = a.s->heading();
-    } else if (f > 0.5 && b.s->has_heading()) {
-      out.heading = b.s->heading();
-    }
-    if (a.s->has_vx() && b.s->has_vx() && a.s->has_vy() && b.s->has_vy()) {
-      out.vx = a.s->vx() + f * (b.s->vx() - a.s->vx());
-      out.vy = a.s->vy() + f * (b.s->vy() - a.s->vy());
-    }
+  input::ResampleOptions options;
+  options.on_step_tolerance = 1e-6;
+  options.max_interpolation_gap = std::numeric_limits<double>::infinity();
+  // A step may be extrapolated when the last state is at most max_state_age_ms
+  // before the reference; the present, the latest step, decides.
+  options.max_extrapolation = 1e-6 * static_cast<double>(max_age_us) + options.on_step_tolerance;
+  const int present = grid.past_steps - 1;
+  for (const input::GridStep& s :
+       input::ResampleToGrid(states, 0.0, grid.dt, -present, 0, options)) {
+    track.steps[s.step + present] = s.state;
   }
   return track;
 }
 
 }  // namespace
 
-scenes::ActorType ToScenesType(v1::ActorType type) {
+input::ActorType ToActorType(v1::ActorType type) {
   switch (type) {
     case v1::ACTOR_TYPE_VEHICLE:
-      return scenes::ActorType::kVehicle;
+      return input::ActorType::kVehicle;
     case v1::ACTOR_TYPE_PEDESTRIAN:
-      return scenes::ActorType::kPedestrian;
+      return input::ActorType::kPedestrian;
     case v1::ACTOR_TYPE_CYCLIST:
-      return scenes::ActorType::kCyclist;
+      return input::ActorType::kCyclist;
     case v1::ACTOR_TYPE_MOTORCYCLIST:
-      return scenes::ActorType::kMotorcyclist;
+      return input::ActorType::kMotorcyclist;
     case v1::ACTOR_TYPE_BUS:
-      return scenes::ActorType::kBus;
+      return input::ActorType::kBus;
     case v1::ACTOR_TYPE_TRUCK:
-      return scenes::ActorType::kTruck;
+      return input::ActorType::kTruck;
     default:
-      return scenes::ActorType::kUnknown;
+      return input::ActorType::kUnknown;
   }
 }
 
@@ -137,7 +90,7 @@ SceneRequest BuildSceneRequest(const v1::PredictRequest& r, const ForecastPolicy
     if (ref == INT64_MIN) ref = 0;
   }
   out.reference_time_us = ref;
-  scenes::Window& w = out.window;
+  input::Window& w = out.window;
   w.id = r.request_id();
   w.source = "request";
   w.map_id = r.map_id();
@@ -171,7 +124,7 @@ SceneRequest BuildSceneRequest(const v1::PredictRequest& r, const ForecastPolicy
       }
     }
     const int64_t age_us = Age(ref, latest);
-    scenes::WindowTrack track = ResampleActor(a, ref, grid, max_age_us, history_us);
+    input::WindowTrack track = ResampleActor(a, ref, grid, max_age_us, history_us);
     const bool present = track.steps[grid.past_steps - 1].valid;
     if (present) {
       out.track_of_actor[i] = static_cast<int32_t>(w.tracks.size());

@@ -65,6 +65,7 @@ absl::Status ServerCore::Load() {
   options.read_only = config_.read_only;
   options.create_if_missing = !config_.read_only;
   options.max_connections = std::max(8, plan_.workers + 2 * config_.map_workers + 2);
+  options.keep_versions = config_.keep_map_versions;
   auto store = mapdb::MapStore::Open(config_.store, options);
   if (!store.ok()) {
     return absl::Status(

@@ -14,7 +14,7 @@ CommandLine ParseServerCommandLine(int argc, const char* const* argv, const char
   std::string config_file;
   std::optional<std::string> listen, store, weights, repository, token_file, tls_cert, tls_key,
       tls_ca, metrics, log_level, log_format;
-  std::optional<int> workers, engine_threads, max_actors, max_states, max_queue;
+  std::optional<int> workers, engine_threads, max_actors, max_states, max_queue, keep_versions;
   std::optional<int64_t> cache_bytes, max_message;
   std::optional<double> drain, refresh;
   bool read_only = false, no_reflection = false, version = false;
@@ -32,6 +32,8 @@ CommandLine ParseServerCommandLine(int argc, const char* const* argv, const char
   app.add_option("--region-cache-bytes", cache_bytes, "memory for cached map regions [256 MiB]");
   app.add_option("--map-refresh-seconds", refresh,
                  "re-read map versions at most this often (0: every request) [0]");
+  app.add_option("--keep-map-versions", keep_versions,
+                 "versions of each map id the store holds; ingests prune older ones [3]");
   app.add_option("--auth-token-file", token_file,
                  "file holding the bearer token that map writes and reloads need");
   app.add_option("--tls-cert", tls_cert, "PEM certificate chain (enables TLS)");
@@ -82,6 +84,7 @@ CommandLine ParseServerCommandLine(int argc, const char* const* argv, const char
   if (engine_threads) c.engine_threads = *engine_threads;
   if (cache_bytes) c.region_cache_bytes = *cache_bytes;
   if (refresh) c.map_refresh_interval_seconds = *refresh;
+  if (keep_versions) c.keep_map_versions = *keep_versions;
   if (token_file) c.auth_token_file = *token_file;
   if (tls_cert) c.tls.cert_file = *tls_cert;
   if (tls_key) c.tls.key_file = *tls_key;

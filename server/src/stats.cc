@@ -58,7 +58,7 @@ double MethodStats::Quantile(double q) const {
 Stats::Stats() {
   for (const char* m :
        {"Predict", "PredictStream", "PredictStreamTick", "PredictBatch", "PredictBatchItem",
-        "IngestMap", "ListMaps", "GetMap",
+        "IngestMap", "ListMaps", "ListMapVersions", "GetMap",
         "DeleteMap", "QueryLanes", "ReloadModel", "GetServerStatus", "Other"}) {
     methods_[m] = std::make_unique<MethodStats>();
   }

@@ -61,12 +61,70 @@ TEST(Output, JsonAndGeoJson) {
   const nlohmann::json j = nlohmann::json::parse(ToJson(resp));
   EXPECT_EQ(j["mapVersion"], "2");  // int64 as a string.
   EXPECT_EQ(j["forecasts"][0]["modes"].size(), 2u);
-  const nlohmann::json g = nlohmann::json::parse(ToGeoJson(req, resp));
+  auto text = ToGeoJson(req, resp);
+  ASSERT_TRUE(text.ok()) << text.status();
+  const nlohmann::json g = nlohmann::json::parse(*text);
   EXPECT_EQ(g["type"], "FeatureCollection");
+  EXPECT_EQ(g["lanercnn"]["coordinates"],
+            "local metres of the map frame (x east, y north), not WGS84");
+  EXPECT_EQ(g["features"][2]["geometry"]["coordinates"][30][0], 30.0);
   ASSERT_EQ(g["features"].size(), 4u);  // 2 histories + 2 modes.
   EXPECT_EQ(g["features"][2]["properties"]["kind"], "forecast");
   EXPECT_EQ(g["features"][2]["geometry"]["coordinates"].size(), 31u);  // Present + 30.
   EXPECT_EQ(g["features"][1]["geometry"]["coordinates"].size(), 2u);   // One state, doubled.
+}
+
+TEST(Output, GeoJsonOfAGeoReferencedMapIsWgs84LongitudeFirst) {
+  v1::PredictRequest req;
+  v1::PredictResponse resp;
+  Fill(req, resp);
+  // UTM zone 32 north with the origin on the zone's meridian at the equator
+  // (easting 500 000): local (0, 0) is 0 N 9 E, and 30 m east is lon > 9.
+  v1::MapFrame frame;
+  frame.set_kind(v1::MAP_FRAME_KIND_UTM);
+  frame.set_utm_zone(32);
+  frame.set_utm_north(true);
+  frame.set_origin_x(500000.0);
+  auto wgs84 = Wgs84FrameOf(frame);
+  ASSERT_TRUE(wgs84.ok()) << wgs84.status();
+  auto text = ToGeoJson(req, resp, &*wgs84);
+  ASSERT_TRUE(text.ok()) << text.status();
+  const nlohmann::json g = nlohmann::json::parse(*text);
+  EXPECT_EQ(g["lanercnn"]["coordinates"], "WGS84 longitude, latitude (RFC 7946)");
+  const nlohmann::json& start = g["features"][0]["geometry"]["coordinates"][0];
+  EXPECT_NEAR(start[0].get<double>(), 9.0, 1e-12);  // Longitude first.
+  EXPECT_NEAR(start[1].get<double>(), 0.0, 1e-12);
+  const nlohmann::json& end = g["features"][2]["geometry"]["coordinates"][30];
+  // 30 m east at the equator, scaled by UTM's 0.9996: 30 / 0.9996 / 111 319.49 degrees.
+  EXPECT_NEAR(end[0].get<double>(), 9.0 + 30.0 / 0.9996 / 111319.4908, 1e-9);
+  EXPECT_NEAR(end[1].get<double>(), 0.0, 1e-9);
+}
+
+TEST(Output, MapFramesWithoutAGeodeticTieStayLocal) {
+  v1::MapFrame local;
+  local.set_kind(v1::MAP_FRAME_KIND_LOCAL);
+  auto none = Wgs84FrameOf(local);
+  ASSERT_FALSE(none.ok());
+  EXPECT_NE(none.status().message().find("MAP_FRAME_KIND_LOCAL"), std::string::npos);
+  v1::MapFrame tm;
+  tm.set_kind(v1::MAP_FRAME_KIND_TRANSVERSE_MERCATOR);  // Without its origin.
+  EXPECT_FALSE(Wgs84FrameOf(tm).ok());
+}
+
+TEST(Output, GeoJsonNamesAPointItCannotProject) {
+  v1::PredictRequest req;
+  v1::PredictResponse resp;
+  Fill(req, resp);
+  resp.mutable_forecasts(0)->mutable_modes(0)->mutable_waypoints(0)->set_x(1e12);
+  v1::MapFrame frame;
+  frame.set_kind(v1::MAP_FRAME_KIND_UTM);
+  frame.set_utm_zone(32);
+  auto wgs84 = Wgs84FrameOf(frame);
+  ASSERT_TRUE(wgs84.ok());
+  auto text = ToGeoJson(req, resp, &*wgs84);
+  ASSERT_FALSE(text.ok());
+  EXPECT_NE(text.status().message().find("--local-coordinates"), std::string::npos)
+      << text.status();
 }
 
 TEST(Output, MapTables) {

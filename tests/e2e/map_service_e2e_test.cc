@@ -14,6 +14,16 @@ namespace {
 
 using base::Gzip;
 
+// The demo map's lanes within 2 m of car-east's lane (-40, -1.5).
+v1::QueryLanesRequest NearCarEast() {
+  v1::QueryLanesRequest q;
+  q.set_map_id("demo_intersection");
+  q.mutable_circle()->mutable_center()->set_x(-40);
+  q.mutable_circle()->mutable_center()->set_y(-1.5);
+  q.mutable_circle()->set_radius(2.0);
+  return q;
+}
+
 TEST(MapServiceE2E, IngestListInfoLanesDelete) {
   const auto dir = MakeTempDir("maps_e2e");
   auto ts = StartTestServer(TestConfig(dir), dir);
@@ -60,11 +70,7 @@ TEST(MapServiceE2E, IngestListInfoLanesDelete) {
   EXPECT_EQ(c.GetMap("bad id!").error.code, grpc::StatusCode::INVALID_ARGUMENT);
 
   // Lanes near the intersection centre, nearest first, and a paged box.
-  v1::QueryLanesRequest q;
-  q.set_map_id("demo_intersection");
-  q.mutable_circle()->mutable_center()->set_x(-40);
-  q.mutable_circle()->mutable_center()->set_y(-1.5);
-  q.mutable_circle()->set_radius(2.0);
+  v1::QueryLanesRequest q = NearCarEast();
   auto near = c.QueryLanes(q);
   ASSERT_TRUE(near.ok()) << near.error.ToString();
   ASSERT_GE(near.value.lanes_size(), 1);
@@ -99,13 +105,23 @@ TEST(MapServiceE2E, IngestListInfoLanesDelete) {
   none.set_map_id("demo_intersection");
   EXPECT_EQ(c.QueryLanes(none).error.code, grpc::StatusCode::INVALID_ARGUMENT);
 
-  // A page token dies with its map version.
+  // A page token keeps its map version while the store holds it (the newest
+  // three), and dies once that version is pruned.
   ASSERT_TRUE(c.IngestMapFile(DemoMapPath()).ok());
   v1::QueryLanesRequest stale = box;
   stale.set_page_token(page.value.next_page_token());
+  auto held = c.QueryLanes(stale);
+  ASSERT_TRUE(held.ok()) << held.error.ToString();
+  EXPECT_EQ(held.value.map_version(), 1);
+  ASSERT_TRUE(c.IngestMapFile(DemoMapPath()).ok());
+  auto fourth = c.IngestMapFile(DemoMapPath());
+  ASSERT_TRUE(fourth.ok());
+  ASSERT_EQ(fourth.value.pruned_versions_size(), 1);
+  EXPECT_EQ(fourth.value.pruned_versions(0), 1);
   auto s = c.QueryLanes(stale);
   EXPECT_EQ(s.error.code, grpc::StatusCode::FAILED_PRECONDITION);
   EXPECT_EQ(s.error.reason(), "ERROR_REASON_MAP_VERSION_UNAVAILABLE");
+  EXPECT_EQ(s.error.metadata("held_versions"), "4,3,2");
 
   // Optimistic concurrency.
   auto conflict = c.DeleteMap("demo_intersection", 1);
@@ -114,15 +130,112 @@ TEST(MapServiceE2E, IngestListInfoLanesDelete) {
   v1::IngestMapHeader must_be_new = UploadHeader("demo_intersection", "demo_intersection.osm");
   must_be_new.set_expected_version(0);
   EXPECT_EQ(c.IngestMap(must_be_new, ReadTextFile(DemoMapPath())).error.code, grpc::StatusCode::ABORTED);
-  auto deleted = c.DeleteMap("demo_intersection", 2);
+  auto deleted = c.DeleteMap("demo_intersection", 4);
   ASSERT_TRUE(deleted.ok()) << deleted.error.ToString();
-  EXPECT_EQ(deleted.value.deleted_version(), 2);
+  EXPECT_EQ(deleted.value.deleted_version(), 4);
+  EXPECT_EQ(deleted.value.deleted_versions_size(), 3);
   EXPECT_EQ(c.GetMap("demo_intersection").error.code, grpc::StatusCode::NOT_FOUND);
   EXPECT_EQ(c.DeleteMap("demo_intersection").error.code, grpc::StatusCode::NOT_FOUND);
   // Versions never repeat, even across a delete.
   auto again = c.IngestMapFile(DemoMapPath());
   ASSERT_TRUE(again.ok());
-  EXPECT_EQ(again.value.version(), 3);
+  EXPECT_EQ(again.value.version(), 5);
+}
+
+// A fleet pinned to a map release keeps getting forecasts on that release
+// after newer ones are ingested, until the store prunes it.
+TEST(MapServiceE2E, PinnedMapVersionsArePredictedOnTheirOwnMapUntilPruned) {
+  const auto dir = MakeTempDir("map_versions_e2e");
+  server::ServerConfig config = TestConfig(dir);
+  config.keep_map_versions = 2;
+  auto ts = StartTestServer(config, dir);
+  ASSERT_NE(ts, nullptr);
+  client::Client& c = *ts->client;
+  auto status = c.GetServerStatus();
+  ASSERT_TRUE(status.ok());
+  EXPECT_EQ(status.value.keep_map_versions(), 2);
+
+  // v1: the demo map. v2: the same file with its local origin 30 m further
+  // north, so every lane is 30 m south of where it was in v1: car-east's
+  // lane is gone from under it.
+  ASSERT_EQ(IngestDemoMap(c), 1);
+  auto v1_info = c.GetMap("demo_intersection");
+  ASSERT_TRUE(v1_info.ok());
+  v1::IngestMapHeader moved = UploadHeader("demo_intersection", "demo_intersection.osm");
+  moved.mutable_options()->set_origin_lat(v1_info.value.frame().origin_lat() + 30.0 / 111'200);
+  moved.mutable_options()->set_origin_lon(v1_info.value.frame().origin_lon());
+  auto v2 = c.IngestMap(moved, ReadTextFile(DemoMapPath()));
+  ASSERT_TRUE(v2.ok()) << v2.error.ToString();
+  EXPECT_EQ(v2.value.version(), 2);
+  EXPECT_EQ(v2.value.previous_version(), 1);
+  EXPECT_EQ(v2.value.pruned_versions_size(), 0);
+  auto versions = c.ListAllMapVersions("demo_intersection");
+  ASSERT_TRUE(versions.ok()) << versions.error.ToString();
+  ASSERT_EQ(versions.value.size(), 2u);
+  EXPECT_EQ(versions.value[0].version(), 2);
+  EXPECT_EQ(versions.value[1].version(), 1);
+  auto pinned_info = c.GetMap("demo_intersection", 1);
+  ASSERT_TRUE(pinned_info.ok());
+  EXPECT_NEAR(pinned_info.value.bounds().min_y(), -70.0, 0.5);
+  EXPECT_NEAR(c.GetMap("demo_intersection").value.bounds().min_y(), -100.0, 1.0);
+
+  auto on = [](const v1::PredictResponse& r, const std::string& actor) {
+    for (const auto& f : r.forecasts()) {
+      if (f.actor_id() == actor) return std::string("forecast");
+    }
+    for (const auto& s : r.skipped_actors()) {
+      if (s.actor_id() == actor) return v1::ForecastSkipReason_Name(s.reason());
+    }
+    return std::string("missing");
+  };
+  v1::PredictRequest request = DemoRequest();
+  request.set_map_version(1);
+  auto pinned_v1 = c.Predict(request);
+  ASSERT_TRUE(pinned_v1.ok()) << pinned_v1.error.ToString();
+  EXPECT_EQ(pinned_v1.value.map_version(), 1);
+  EXPECT_EQ(on(pinned_v1.value, "car-east"), "forecast");
+  request.set_map_version(2);
+  auto pinned_v2 = c.Predict(request);
+  ASSERT_TRUE(pinned_v2.ok()) << pinned_v2.error.ToString();
+  EXPECT_EQ(pinned_v2.value.map_version(), 2);
+  EXPECT_EQ(on(pinned_v2.value, "car-east"), "FORECAST_SKIP_REASON_OFF_MAP");
+  auto latest = c.Predict(DemoRequest());
+  ASSERT_TRUE(latest.ok());
+  EXPECT_EQ(latest.value.map_version(), 2);
+  // Lanes of the pinned version, too.
+  v1::QueryLanesRequest q = NearCarEast();
+  q.set_map_version(1);
+  auto lanes_v1 = c.QueryLanes(q);
+  ASSERT_TRUE(lanes_v1.ok()) << lanes_v1.error.ToString();
+  EXPECT_GE(lanes_v1.value.lanes_size(), 1);
+  q.set_map_version(2);
+  EXPECT_EQ(c.QueryLanes(q).value.lanes_size(), 0);
+
+  // v3 prunes v1: the pinned request now fails, naming what is held.
+  auto v3 = c.IngestMapFile(DemoMapPath());
+  ASSERT_TRUE(v3.ok());
+  ASSERT_EQ(v3.value.pruned_versions_size(), 1);
+  EXPECT_EQ(v3.value.pruned_versions(0), 1);
+  request.set_map_version(1);
+  auto pruned = c.Predict(request);
+  EXPECT_EQ(pruned.error.code, grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_EQ(pruned.error.reason(), "ERROR_REASON_MAP_VERSION_UNAVAILABLE");
+  EXPECT_EQ(pruned.error.metadata("held_versions"), "3,2");
+  EXPECT_EQ(pruned.error.metadata("requested_version"), "1");
+  auto gone = c.GetMap("demo_intersection", 1);
+  EXPECT_EQ(gone.error.code, grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_EQ(gone.error.reason(), "ERROR_REASON_MAP_VERSION_UNAVAILABLE");
+  request.set_map_version(2);
+  auto still = c.Predict(request);
+  ASSERT_TRUE(still.ok()) << still.error.ToString();
+  EXPECT_EQ(on(still.value, "car-east"), "FORECAST_SKIP_REASON_OFF_MAP");
+
+  // One version deleted: the other stays pinned-predictable.
+  auto deleted = c.DeleteMap("demo_intersection", std::nullopt, 2);
+  ASSERT_TRUE(deleted.ok()) << deleted.error.ToString();
+  EXPECT_EQ(c.Predict(request).error.code, grpc::StatusCode::FAILED_PRECONDITION);
+  request.set_map_version(3);
+  EXPECT_TRUE(c.Predict(request).ok());
 }
 
 TEST(MapServiceE2E, BadUploadsAreRefusedAndLeaveTheStoreAlone) {

@@ -343,9 +343,14 @@ TEST_F(PredictE2E, AMapReingestedWhileServingIsPickedUp) {
   auto after = client().Predict(DemoRequest());
   ASSERT_TRUE(after.ok()) << after.error.ToString();
   EXPECT_EQ(after.value.map_version(), new_version);
-  // A request pinned to the old version is refused: the store keeps one.
+  // The old version is still held: a request pinned to it is answered on it.
   v1::PredictRequest pinned = DemoRequest();
   pinned.set_map_version(old_version);
+  auto on_old = client().Predict(pinned);
+  ASSERT_TRUE(on_old.ok()) << on_old.error.ToString();
+  EXPECT_EQ(on_old.value.map_version(), old_version);
+  // A version not ingested yet is not held.
+  pinned.set_map_version(new_version + 1);
   EXPECT_EQ(client().Predict(pinned).error.code, grpc::StatusCode::FAILED_PRECONDITION);
   // Same map bytes, same weights: the same forecast.
   ASSERT_EQ(after.value.forecasts_size(), before.value.forecasts_size());

@@ -11,6 +11,7 @@
 #include <limits>
 #include <memory>
 #include <numbers>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -20,6 +21,7 @@
 #include "lanercnn/mapdb/file_io.h"
 #include "lanercnn/mapdb/importer.h"
 #include "lanercnn/mapdb/map_store.h"
+#include "lanercnn/mapdb/region_source.h"
 #include "lanercnn/scenes/readers.h"
 #include "lanercnn/scenes/windows.h"
 #include "test_support.h"
@@ -28,7 +30,7 @@ namespace lanercnn::eval {
 namespace {
 
 using mapdb::Point2;
-using scenes::GridState;
+using input::GridState;
 
 constexpr double kPi = std::numbers::pi;
 constexpr int kPast = 20;
@@ -43,10 +45,10 @@ struct Fields {
 };
 
 template <typename Pos, typename Vel, typename Head>
-scenes::WindowTrack MakeTrack(const std::string& id, Pos pos, Vel vel, Head head, Fields fields) {
-  scenes::WindowTrack t;
+input::WindowTrack MakeTrack(const std::string& id, Pos pos, Vel vel, Head head, Fields fields) {
+  input::WindowTrack t;
   t.id = id;
-  t.type = scenes::ActorType::kVehicle;
+  t.type = input::ActorType::kVehicle;
   for (int i = 0; i < kPast + kFuture; ++i) {
     const double time = (i - (kPast - 1)) * kDt;  // 0 at the present.
     GridState s;
@@ -65,8 +67,8 @@ scenes::WindowTrack MakeTrack(const std::string& id, Pos pos, Vel vel, Head head
   return t;
 }
 
-scenes::Window MakeWindow(std::vector<scenes::WindowTrack> tracks, std::string map_id = "") {
-  scenes::Window w;
+input::Window MakeWindow(std::vector<input::WindowTrack> tracks, std::string map_id = "") {
+  input::Window w;
   w.id = "synthetic@19";
   w.source = "synthetic";
   w.recording_id = "synthetic";
@@ -80,7 +82,7 @@ scenes::Window MakeWindow(std::vector<scenes::WindowTrack> tracks, std::string m
 }
 
 // A straight track at constant velocity v from p0 (at the present).
-scenes::WindowTrack StraightTrack(Point2 p0, Point2 v, Fields fields = {}) {
+input::WindowTrack StraightTrack(Point2 p0, Point2 v, Fields fields = {}) {
   return MakeTrack(
       "straight", [=](double t) { return Point2{p0.x + v.x * t, p0.y + v.y * t}; },
       [=](double) { return v; }, [=](double) { return std::atan2(v.y, v.x); }, fields);
@@ -103,7 +105,7 @@ struct Circle {
     const double v = std::abs(w) * r;
     return {v * std::cos(h), v * std::sin(h)};
   }
-  scenes::WindowTrack Track(Fields fields) const {
+  input::WindowTrack Track(Fields fields) const {
     return MakeTrack(
         "arc", [this](double t) { return Pos(t); }, [this](double t) { return Vel(t); },
         [this](double t) { return h0 + w * t; }, fields);
@@ -112,10 +114,12 @@ struct Circle {
 
 double Dist(Point2 a, Point2 b) { return std::hypot(a.x - b.x, a.y - b.y); }
 
-std::vector<MultiModalPrediction> PredictAll(Predictor& p, const scenes::Window& w,
+std::vector<MultiModalPrediction> PredictAll(Predictor& p, const input::Window& w,
                                       mapdb::MapStore* store = nullptr, int k = 6) {
+  std::optional<mapdb::StoreRegionSource> regions;
+  if (store != nullptr) regions.emplace(*store);
   PredictionContext ctx;
-  ctx.store = store;
+  ctx.regions = regions ? &*regions : nullptr;
   ctx.num_modes = k;
   auto out = p.Predict(w, ctx);
   EXPECT_TRUE(out.ok()) << p.name() << ": " << out.status();
@@ -132,12 +136,12 @@ std::vector<MultiModalPrediction> PredictAll(Predictor& p, const scenes::Window&
 }
 
 // The future position of the window's first target at step k (0 = first future step).
-Point2 Truth(const scenes::Window& w, int k, int target = 0) {
+Point2 Truth(const input::Window& w, int k, int target = 0) {
   const GridState& s = w.tracks[w.target_indices[target]].steps[w.past_steps + k];
   return {s.x, s.y};
 }
 
-void ExpectFollowsTruth(const Trajectory& mode, const scenes::Window& w, double tol) {
+void ExpectFollowsTruth(const Trajectory& mode, const input::Window& w, double tol) {
   ASSERT_EQ(mode.size(), static_cast<size_t>(w.future_steps));
   for (int k = 0; k < w.future_steps; ++k) {
     EXPECT_LE(Dist(mode[k], Truth(w, k)), tol) << "step " << k;
@@ -158,14 +162,14 @@ TEST(BaselinesTest, FactoryKnowsTheThreeNames) {
 }
 
 TEST(BaselinesTest, RejectsBadWindowsAndOptions) {
-  const scenes::Window good = MakeWindow({StraightTrack({0, 0}, {5, 0})});
+  const input::Window good = MakeWindow({StraightTrack({0, 0}, {5, 0})});
   for (const std::string& name : BaselineNames()) {
     auto p = *MakeBaseline(name);
     PredictionContext ctx;
     ctx.num_modes = 0;
     EXPECT_EQ(p->Predict(good, ctx).status().code(), absl::StatusCode::kInvalidArgument) << name;
     ctx.num_modes = 6;
-    scenes::Window w = good;
+    input::Window w = good;
     w.target_indices = {3};
     EXPECT_EQ(p->Predict(w, ctx).status().code(), absl::StatusCode::kInvalidArgument) << name;
     w = good;
@@ -181,7 +185,7 @@ TEST(BaselinesTest, RejectsBadWindowsAndOptions) {
 }
 
 TEST(BaselinesTest, NoTargetsGivesNoPredictions) {
-  scenes::Window w = MakeWindow({StraightTrack({0, 0}, {5, 0})});
+  input::Window w = MakeWindow({StraightTrack({0, 0}, {5, 0})});
   w.target_indices.clear();
   for (const std::string& name : BaselineNames()) {
     auto p = *MakeBaseline(name);
@@ -196,7 +200,7 @@ TEST(BaselinesTest, NoTargetsGivesNoPredictions) {
 TEST(ConstantVelocityTest, ExactOnStraightConstantSpeedTrack) {
   for (bool given : {true, false}) {
     for (int fit : {2, 5}) {
-      const scenes::Window w = MakeWindow(
+      const input::Window w = MakeWindow(
           {StraightTrack({12.0, -3.0}, {3.0, -4.0}, Fields{given, given})});
       MotionEstimateOptions o;
       o.velocity_fit_steps = fit;
@@ -212,7 +216,7 @@ TEST(ConstantVelocityTest, ExactOnStraightConstantSpeedTrack) {
 }
 
 TEST(ConstantVelocityTest, VelocityFromPositionsSkipsInvalidSteps) {
-  scenes::Window w = MakeWindow({StraightTrack({0, 0}, {8.0, 1.0}, Fields{false, false})});
+  input::Window w = MakeWindow({StraightTrack({0, 0}, {8.0, 1.0}, Fields{false, false})});
   w.tracks[0].steps[kPast - 2].valid = false;  // A gap just before the present.
   ConstantVelocityPredictor cv;
   const auto out = PredictAll(cv, w);
@@ -221,7 +225,7 @@ TEST(ConstantVelocityTest, VelocityFromPositionsSkipsInvalidSteps) {
 }
 
 TEST(ConstantVelocityTest, SingleValidStepIsStationary) {
-  scenes::Window w = MakeWindow({StraightTrack({4, 5}, {8.0, 1.0}, Fields{false, false})});
+  input::Window w = MakeWindow({StraightTrack({4, 5}, {8.0, 1.0}, Fields{false, false})});
   for (int i = 0; i < kPast - 1; ++i) w.tracks[0].steps[i].valid = false;
   ConstantVelocityPredictor cv;
   const auto out = PredictAll(cv, w);
@@ -238,7 +242,7 @@ TEST(CtrvTest, FollowsACircleExactly) {
                                        {{-7.0, 3.0}, 35.0, -kPi + 0.6, -0.25}};
   for (const Circle& c : circles) {
     for (bool given : {true, false}) {
-      const scenes::Window w = MakeWindow({c.Track(Fields{given, given})});
+      const input::Window w = MakeWindow({c.Track(Fields{given, given})});
       auto m = EstimateMotion(w.tracks[0], kPast, kDt);
       ASSERT_TRUE(m.ok()) << m.status();
       EXPECT_NEAR(m->yaw_rate, c.w, 1e-9) << "given " << given;
@@ -254,7 +258,7 @@ TEST(CtrvTest, FollowsACircleExactly) {
 
 TEST(CtrvTest, StraightTrackIsStraight) {
   for (bool given : {true, false}) {
-    const scenes::Window w = MakeWindow({StraightTrack({1, 2}, {-6.0, 0.5}, Fields{given, given})});
+    const input::Window w = MakeWindow({StraightTrack({1, 2}, {-6.0, 0.5}, Fields{given, given})});
     CtrvPredictor ctrv;
     const auto out = PredictAll(ctrv, w);
     ASSERT_EQ(out.size(), 1u);
@@ -264,7 +268,7 @@ TEST(CtrvTest, StraightTrackIsStraight) {
 
 TEST(CtrvTest, HeadingJitterAcrossPiIsNotATurn) {
   // Driving west; the reported heading flips between +pi - e and -pi + e.
-  scenes::Window w = MakeWindow({StraightTrack({0, 0}, {-10.0, 0.0})});
+  input::Window w = MakeWindow({StraightTrack({0, 0}, {-10.0, 0.0})});
   for (int i = 0; i < kPast; ++i) {
     w.tracks[0].steps[i].heading = (i % 2 == 0) ? kPi - 0.001 : -kPi + 0.001;
   }
@@ -280,7 +284,7 @@ TEST(CtrvTest, HeadingJitterAcrossPiIsNotATurn) {
 
 TEST(CtrvTest, ReversingMovesBackwards) {
   // Heading east, moving west at 2 m/s.
-  scenes::Window w = MakeWindow({StraightTrack({0, 0}, {-2.0, 0.0})});
+  input::Window w = MakeWindow({StraightTrack({0, 0}, {-2.0, 0.0})});
   for (GridState& s : w.tracks[0].steps) s.heading = 0.0;
   CtrvPredictor ctrv;
   const auto out = PredictAll(ctrv, w);
@@ -294,7 +298,7 @@ TEST(BaselinesTest, StationaryTrackDoesNotMove) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> jitter(-kPi, kPi);
   for (bool given : {true, false}) {
-    scenes::Window w =
+    input::Window w =
         MakeWindow({StraightTrack({3.0, 4.0}, {0.0, 0.0}, Fields{given, given})});
     // A parked car's heading field is noise; it must not spin CTRV.
     if (given) {
@@ -312,7 +316,7 @@ TEST(BaselinesTest, StationaryTrackDoesNotMove) {
 
 TEST(BaselinesTest, CrawlingActorHasNoYawRate) {
   // 0.2 m/s with a heading swinging 1 rad per step: stopped for CTRV.
-  scenes::Window w = MakeWindow({StraightTrack({0, 0}, {0.2, 0.0})});
+  input::Window w = MakeWindow({StraightTrack({0, 0}, {0.2, 0.0})});
   for (int i = 0; i < kPast; ++i) w.tracks[0].steps[i].heading = (i % 2) ? 1.0 : 0.0;
   auto m = EstimateMotion(w.tracks[0], kPast, kDt);
   ASSERT_TRUE(m.ok());
@@ -399,7 +403,7 @@ class LaneFollowingTest : public ::testing::Test {
 
 TEST_F(LaneFollowingTest, ReturnsBothBranchesOnTheirCentrelines) {
   const double speed = 10.0;
-  const scenes::Window w = MakeWindow({StraightTrack({38.0, 0.0}, {speed, 0.0})}, "fork");
+  const input::Window w = MakeWindow({StraightTrack({38.0, 0.0}, {speed, 0.0})}, "fork");
   LaneFollowingPredictor lf;
   const auto out = PredictAll(lf, w, store_.get(), 6);
   ASSERT_EQ(out.size(), 1u);
@@ -430,7 +434,7 @@ TEST_F(LaneFollowingTest, ReturnsBothBranchesOnTheirCentrelines) {
 
 TEST_F(LaneFollowingTest, LateralOffsetDecaysOntoTheCentreline) {
   const double offset = 0.8;
-  const scenes::Window w = MakeWindow({StraightTrack({30.0, offset}, {10.0, 0.0})}, "fork");
+  const input::Window w = MakeWindow({StraightTrack({30.0, offset}, {10.0, 0.0})}, "fork");
   LaneFollowingPredictor lf;
   const auto out = PredictAll(lf, w, store_.get(), 6);
   ASSERT_EQ(out.size(), 1u);
@@ -446,7 +450,7 @@ TEST_F(LaneFollowingTest, LateralOffsetDecaysOntoTheCentreline) {
 TEST_F(LaneFollowingTest, RanksTheBranchThatMatchesTheYawRate) {
   // 3 m before the fork, driving straight: the left branch would already be
   // turning, so straight on ranks first.
-  const scenes::Window w = MakeWindow({StraightTrack({47.0, 0.0}, {10.0, 0.0})}, "fork");
+  const input::Window w = MakeWindow({StraightTrack({47.0, 0.0}, {10.0, 0.0})}, "fork");
   LaneFollowingPredictor lf;
   const auto out = PredictAll(lf, w, store_.get(), 6);
   ASSERT_EQ(out.size(), 1u);
@@ -456,7 +460,7 @@ TEST_F(LaneFollowingTest, RanksTheBranchThatMatchesTheYawRate) {
   // Already on the arc, turning at the arc's rate: the turn ranks first
   // (lane "b", 0.9 m away and 17 degrees off, is the second mode).
   const Circle c{kTurnCentre, kTurnRadius, 0.3, 8.0 / kTurnRadius};
-  const scenes::Window on_arc = MakeWindow({c.Track({})}, "fork");
+  const input::Window on_arc = MakeWindow({c.Track({})}, "fork");
   const auto turning = PredictAll(lf, on_arc, store_.get(), 6);
   ASSERT_EQ(turning.size(), 1u);
   ASSERT_GE(turning[0].modes.size(), 1u);
@@ -467,7 +471,7 @@ TEST_F(LaneFollowingTest, RanksTheBranchThatMatchesTheYawRate) {
 }
 
 TEST_F(LaneFollowingTest, KLimitsTheModes) {
-  const scenes::Window w = MakeWindow({StraightTrack({40.0, 0.0}, {10.0, 0.0})}, "fork");
+  const input::Window w = MakeWindow({StraightTrack({40.0, 0.0}, {10.0, 0.0})}, "fork");
   LaneFollowingPredictor lf;
   const auto out = PredictAll(lf, w, store_.get(), 1);
   ASSERT_EQ(out.size(), 1u);
@@ -480,7 +484,7 @@ TEST_F(LaneFollowingTest, FallsBackToConstantVelocity) {
   LaneFollowingPredictor lf;
   struct Case {
     const char* what;
-    scenes::Window window;
+    input::Window window;
     bool with_store;
   };
   const std::vector<Case> cases = {
@@ -503,22 +507,22 @@ TEST_F(LaneFollowingTest, FallsBackToConstantVelocity) {
 // ---- Past only -------------------------------------------------------------
 
 TEST_F(LaneFollowingTest, OutputsIgnoreTheFuture) {
-  std::vector<scenes::WindowTrack> tracks = {
+  std::vector<input::WindowTrack> tracks = {
       StraightTrack({40.0, 0.3}, {10.0, 0.0}),
       Circle{kTurnCentre, kTurnRadius, 0.3, 8.0 / kTurnRadius}.Track({}),
       Circle{{5, 5}, 30.0, 2.0, -0.2}.Track({false, false}),
       StraightTrack({3.0, 1.0}, {0.0, 0.0})};
   tracks[3].id = "parked";
-  const scenes::Window w = MakeWindow(tracks, "fork");
-  scenes::Window scrambled = w;
+  const input::Window w = MakeWindow(tracks, "fork");
+  input::Window scrambled = w;
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(-1000, 1000);
-  for (scenes::WindowTrack& t : scrambled.tracks) {
+  for (input::WindowTrack& t : scrambled.tracks) {
     for (size_t i = kPast; i < t.steps.size(); ++i) {
       t.steps[i] = {true, u(rng), u(rng), u(rng), u(rng), u(rng)};
     }
   }
-  const scenes::Window past_only = PastOnly(w);
+  const input::Window past_only = PastOnly(w);
   for (const std::string& name : BaselineNames()) {
     auto p = *MakeBaseline(name);
     const auto a = PredictAll(*p, w, store_.get());
@@ -605,7 +609,7 @@ class InteractionBaselinesTest : public ::testing::Test {
   // `num_files` recordings, thinned evenly to about `max_targets` targets so
   // the sample spans each recording rather than its first minute.
   void LoadWindows(size_t num_files, size_t max_targets) {
-    std::vector<scenes::Window> all;
+    std::vector<input::Window> all;
     size_t all_targets = 0;
     for (size_t f = 0; f < std::min(num_files, files_.size()); ++f) {
       const std::string track_file = files_[f].string();
@@ -613,7 +617,7 @@ class InteractionBaselinesTest : public ::testing::Test {
       ASSERT_TRUE(tracks.ok()) << tracks.status();
       auto read = scenes::ReadInteractionTracks(*tracks, track_file, kMap);
       ASSERT_TRUE(read.ok()) << read.status();
-      for (scenes::Window& w : scenes::MakeWindows(read->scene, scenes::WindowOptions{})) {
+      for (input::Window& w : scenes::MakeWindows(read->scene, scenes::WindowOptions{})) {
         all_targets += w.target_indices.size();
         all.push_back(std::move(w));
       }
@@ -640,9 +644,10 @@ class InteractionBaselinesTest : public ::testing::Test {
   };
   Means Evaluate(Predictor& p) {
     Means m;
-    for (const scenes::Window& w : windows_) {
+    for (const input::Window& w : windows_) {
+      mapdb::StoreRegionSource regions(*store_);
       PredictionContext ctx;
-      ctx.store = store_.get();
+      ctx.regions = &regions;
       ctx.num_modes = 6;
       auto out = p.Predict(PastOnly(w), ctx);
       EXPECT_TRUE(out.ok()) << out.status();
@@ -727,7 +732,7 @@ class InteractionBaselinesTest : public ::testing::Test {
 
   std::unique_ptr<mapdb::MapStore> store_;
   std::vector<std::filesystem::path> files_;
-  std::vector<scenes::Window> windows_;
+  std::vector<input::Window> windows_;
 };
 
 TEST_F(InteractionBaselinesTest, LaneFollowingBeatsConstantVelocity) {
@@ -785,7 +790,7 @@ class Argoverse1BaselinesTest : public InteractionBaselinesTest {
       ASSERT_TRUE(bytes.ok()) << bytes.status();
       auto read = scenes::ReadArgoverse1Csv(*bytes, f.string());
       ASSERT_TRUE(read.ok()) << read.status();
-      for (scenes::Window& w : scenes::MakeWindows(read->scene, scenes::WindowOptions{})) {
+      for (input::Window& w : scenes::MakeWindows(read->scene, scenes::WindowOptions{})) {
         targets += w.target_indices.size();
         windows_.push_back(std::move(w));
       }

@@ -8,14 +8,15 @@ namespace {
 
 TEST(LaneRcnnPredictorTest, ReadsOnlyThePastAndForecastsEveryTarget) {
   auto store = lanercnn::testing::StoreWithMovedMap({}, "lanercnn_predictor");
-  scenes::Window window = lanercnn::testing::MovedScene({});
+  input::Window window = lanercnn::testing::MovedScene({});
   // A plausible future for every actor: the predictor must not look at it.
-  for (scenes::WindowTrack& t : window.tracks) {
+  for (input::WindowTrack& t : window.tracks) {
     for (int i = 20; i < 50; ++i) t.steps[i] = {true, 1e3 + i, -1e3, 0.0, std::nullopt, std::nullopt};
   }
   auto predictor = MakeRandomLaneRcnnPredictor(3);
+  mapdb::StoreRegionSource regions(*store);
   PredictionContext context;
-  context.store = store.get();
+  context.regions = &regions;
   auto full = predictor->Predict(window, context);
   ASSERT_TRUE(full.ok()) << full.status();
   auto past = predictor->Predict(PastOnly(window), context);
@@ -39,17 +40,18 @@ TEST(LaneRcnnPredictorTest, ReadsOnlyThePastAndForecastsEveryTarget) {
 
 TEST(LaneRcnnPredictorTest, ExplainsWhatItNeeds) {
   auto predictor = MakeRandomLaneRcnnPredictor(3);
-  const scenes::Window window = lanercnn::testing::MovedScene({});
+  const input::Window window = lanercnn::testing::MovedScene({});
   EXPECT_EQ(predictor->Predict(window, {}).status().code(), absl::StatusCode::kFailedPrecondition);
   auto store = lanercnn::testing::StoreWithMovedMap({}, "lanercnn_predictor_short");
+  mapdb::StoreRegionSource regions(*store);
   PredictionContext context;
-  context.store = store.get();
+  context.regions = &regions;
   // 1 s of history (the INTERACTION benchmark's) is forecast: the model's
   // older steps count as unobserved.
-  auto short_past = predictor->Predict(scenes::WithPastSteps(window, 10), context);
+  auto short_past = predictor->Predict(input::WithPastSteps(window, 10), context);
   ASSERT_TRUE(short_past.ok()) << short_past.status();
   EXPECT_EQ(short_past->size(), window.target_indices.size());
-  scenes::Window long_future = window;
+  input::Window long_future = window;
   long_future.future_steps = 40;
   auto r = predictor->Predict(long_future, context);
   EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);

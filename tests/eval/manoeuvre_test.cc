@@ -16,14 +16,14 @@ constexpr double kDt = 0.1;
 
 // A one-track window whose position at time t (seconds, 0 = present) is
 // `path(t)`; `heading` is recorded at every step when given.
-scenes::Window WindowOf(const std::function<std::pair<double, double>(double)>& path,
+input::Window WindowOf(const std::function<std::pair<double, double>(double)>& path,
                         std::optional<double> heading = std::nullopt) {
-  scenes::Window w;
+  input::Window w;
   w.id = "test@19";
   w.past_steps = kPast;
   w.future_steps = kFuture;
   w.dt = kDt;
-  scenes::WindowTrack t;
+  input::WindowTrack t;
   t.id = "1";
   for (int i = 0; i < kPast + kFuture; ++i) {
     const auto [x, y] = path((i - (kPast - 1)) * kDt);
@@ -34,7 +34,7 @@ scenes::Window WindowOf(const std::function<std::pair<double, double>(double)>& 
   return w;
 }
 
-Manoeuvre Classify(const scenes::Window& w) { return ClassifyManoeuvre(w, w.tracks[0]); }
+Manoeuvre Classify(const input::Window& w) { return ClassifyManoeuvre(w, w.tracks[0]); }
 
 // Drives at 8 m/s along heading h0 and, from the present on, turns at a
 // constant rate so that the heading has changed by `turn` after 3 s.

@@ -530,6 +530,50 @@ TEST(AccumulatorTest, MarkdownExactText) {
             "| all | 2 | 2 | 1.500 | 3.000 | 1.000 | 1.000 | 2.000 | 0.500 | 2.250 | 0.500 |\n");
 }
 
+TEST(MetricsTest, InteractionMissesSplitIntoLateralAndLongitudinal) {
+  // At 10 m/s the longitudinal threshold is 2 m. Mode A is on the path but 3 m
+  // short; mode B is 0.5 m ahead but 1.5 m to the side: both miss.
+  MultiModalPrediction on_path;
+  on_path.modes = {LastShifted(-3, 0.2), LastShifted(0.5, 1.5)};
+  on_path.probabilities = {0.5, 0.5};
+  const MetricsAtK longitudinal = *MustCompute(on_path).At(6);
+  EXPECT_TRUE(longitudinal.interaction_miss);
+  EXPECT_TRUE(longitudinal.interaction_longitudinal_miss);
+  // Without mode A every mode is off the path: a lateral miss.
+  MultiModalPrediction off_path;
+  off_path.modes = {LastShifted(0.5, 1.5), LastShifted(0, -1.2)};
+  off_path.probabilities = {0.5, 0.5};
+  const MetricsAtK lateral = *MustCompute(off_path).At(6);
+  EXPECT_TRUE(lateral.interaction_miss);
+  EXPECT_FALSE(lateral.interaction_longitudinal_miss);
+  // A hit is neither, even with a mode on the path at the wrong distance.
+  MultiModalPrediction hit;
+  hit.modes = {LastShifted(-3, 0), LastShifted(0.5, 0.5)};
+  hit.probabilities = {0.5, 0.5};
+  const MetricsAtK hits = *MustCompute(hit).At(6);
+  EXPECT_FALSE(hits.interaction_miss);
+  EXPECT_FALSE(hits.interaction_longitudinal_miss);
+
+  MetricsAccumulator acc;
+  ASSERT_TRUE(acc.Add("s", "w1", MustCompute(on_path)).ok());
+  ASSERT_TRUE(acc.Add("s", "w2", MustCompute(off_path)).ok());
+  ASSERT_TRUE(acc.Add("s", "w3", MustCompute(hit)).ok());
+  ASSERT_TRUE(acc.Add("s", "w4", MustCompute(on_path)).ok());
+  const MeanMetricsAtK& all = acc.Rows().back().by_k.back();
+  EXPECT_EQ(all.interaction_miss_rate, 0.75);
+  EXPECT_EQ(all.interaction_longitudinal_miss_rate, 0.5);
+  EXPECT_EQ(all.interaction_lateral_miss_rate, 0.25);
+  EXPECT_EQ(acc.MissSplitMarkdown("manoeuvre"),
+            "| manoeuvre | targets | INTERACTION MR6 | lateral | longitudinal | longitudinal "
+            "share |\n"
+            "| --- | ---: | ---: | ---: | ---: | ---: |\n"
+            "| s | 4 | 0.750 | 0.250 | 0.500 | 0.667 |\n"
+            "| all | 4 | 0.750 | 0.250 | 0.500 | 0.667 |\n");
+  const nlohmann::json j = nlohmann::json::parse(acc.ToJson());
+  EXPECT_EQ(j["rows"][0]["by_k"][1]["interaction_MR_lateral"].get<double>(), 0.25);
+  EXPECT_EQ(j["rows"][0]["by_k"][1]["interaction_MR_longitudinal"].get<double>(), 0.5);
+}
+
 TEST(AccumulatorTest, MarkdownNotesTargetsWithFewerModes) {
   MetricsAccumulator acc;
   ASSERT_TRUE(acc.Add("a", "x", Made(1, 1, 1, 1, 1, false, true)).ok());

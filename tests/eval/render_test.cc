@@ -72,8 +72,8 @@ double Smooth(double u) { return u * u * (3 - 2 * u); }
 constexpr int kPast = 20;
 constexpr int kFuture = 30;
 
-scenes::GridState At(double x, double y) {
-  scenes::GridState s;
+input::GridState At(double x, double y) {
+  input::GridState s;
   s.valid = true;
   s.x = x;
   s.y = y;
@@ -83,8 +83,8 @@ scenes::GridState At(double x, double y) {
 // Target "car<&>7": 8 m/s east along y = 0, present at the origin, then a lane
 // change to y = -3.5. Context actor: westbound on y = 3.5, 9 m/s, no heading
 // and no size (so both fall back to the displacement and 4.5 x 1.8 m).
-scenes::Window StraightRoadWindow() {
-  scenes::Window w;
+input::Window StraightRoadWindow() {
+  input::Window w;
   w.id = "rec<1>&x@20";
   w.source = "hand-made";
   w.recording_id = "rec<1>&x";
@@ -95,9 +95,9 @@ scenes::Window StraightRoadWindow() {
   w.future_steps = kFuture;
   w.dt = 0.1;
 
-  scenes::WindowTrack target;
+  input::WindowTrack target;
   target.id = "car<&>7";
-  target.type = scenes::ActorType::kVehicle;
+  target.type = input::ActorType::kVehicle;
   target.length = 4.6;
   target.width = 1.9;
   for (int i = 0; i < kPast; ++i) target.steps.push_back(At(-15.2 + 0.8 * i, 0.0));
@@ -105,9 +105,9 @@ scenes::Window StraightRoadWindow() {
   for (int i = 1; i <= kFuture; ++i) {
     target.steps.push_back(At(0.8 * i, -3.5 * Smooth(i / 30.0)));
   }
-  scenes::WindowTrack other;
+  input::WindowTrack other;
   other.id = "ctx-1";
-  other.type = scenes::ActorType::kVehicle;
+  other.type = input::ActorType::kVehicle;
   for (int i = 0; i < kPast + kFuture; ++i) {
     other.steps.push_back(At(10.0 - 0.9 * (i - (kPast - 1)), 3.5));
   }
@@ -203,7 +203,7 @@ std::filesystem::path MaybePng(const std::filesystem::path& svg) {
   return png;
 }
 
-std::string Render(const scenes::Window& w, const mapdb::LaneGraph* lanes,
+std::string Render(const input::Window& w, const mapdb::LaneGraph* lanes,
                    const std::vector<MultiModalPrediction>& preds, RenderOptions options = {}) {
   return RenderWindowSvg(w, nullptr, lanes, preds, options);
 }
@@ -305,7 +305,7 @@ TEST(RenderTest, DrawsPastGroundTruthActorsAndLanes) {
 
 TEST(RenderTest, ClipsLaneGeometryToTheView) {
   const mapdb::LaneGraph road = StraightRoad();
-  const scenes::Window w = StraightRoadWindow();
+  const input::Window w = StraightRoadWindow();
   const auto preds = TwoModes();
   const RenderView view = ComputeRenderView(w, preds, {});
   Parsed p;
@@ -323,7 +323,7 @@ TEST(RenderTest, ClipsLaneGeometryToTheView) {
 }
 
 TEST(RenderTest, MapsWorldToPixelsWithYFlipped) {
-  const scenes::Window w = StraightRoadWindow();
+  const input::Window w = StraightRoadWindow();
   const auto preds = TwoModes();
   const RenderView view = ComputeRenderView(w, preds, {});
   // Fitted box by hand: x in [-15.2, 24.6] (past start, mode 1's end),
@@ -464,7 +464,7 @@ TEST(RenderTest, DrawsRegionGraphLanesWhenNoLaneGraphIsGiven) {
 }
 
 TEST(RenderTest, SurvivesHostileInput) {
-  scenes::Window w = StraightRoadWindow();
+  input::Window w = StraightRoadWindow();
   w.id = std::string("bad\x01utf8\xC3(\xFF") + "\xEF\xBF\xBF";
   w.tracks[0].id = "\"quoted\" & 'single'";
   w.target_indices = {0, 7};  // 7 is out of range.
@@ -496,7 +496,7 @@ TEST(RenderTest, SurvivesHostileInput) {
   Parse(far_svg, &f);
   EXPECT_TRUE(f.ok);
 
-  scenes::Window empty;
+  input::Window empty;
   Parsed q;
   Parse(RenderWindowSvg(empty, nullptr, nullptr, {}, {}), &q);
   EXPECT_TRUE(q.ok);
@@ -562,11 +562,11 @@ double Travel(double s0, double v, double a, double t) {
   return s0 + v * t + 0.5 * a * t * t;
 }
 
-scenes::WindowTrack Follow(const std::string& id, const Path& path, double s0, double v, double a,
+input::WindowTrack Follow(const std::string& id, const Path& path, double s0, double v, double a,
                            std::optional<double> length = std::nullopt) {
-  scenes::WindowTrack t;
+  input::WindowTrack t;
   t.id = id;
-  t.type = scenes::ActorType::kVehicle;
+  t.type = input::ActorType::kVehicle;
   t.length = length;
   for (int i = 0; i < kPast + kFuture; ++i) {
     const double time = (i - (kPast - 1)) * 0.1;
@@ -626,7 +626,7 @@ TEST(RenderTest, WritesPictures) {
   const Path east_left{east_in, L(P(10, 1.75), P(-1.75, -10)), south_out};
   const Path south_approach{south_in};
 
-  scenes::Window w;
+  input::Window w;
   w.id = "demo@120";
   w.source = "synthetic";
   w.recording_id = "demo";
@@ -637,9 +637,9 @@ TEST(RenderTest, WritesPictures) {
   w.future_steps = kFuture;
   w.tracks.push_back(Follow("car-12", west_left, 57, 7.5, -0.5, 4.7));
   w.tracks.push_back(Follow("car-31", east_straight, 44, 8.5, 0.0));
-  scenes::WindowTrack waiting;
+  input::WindowTrack waiting;
   waiting.id = "car-40";
-  waiting.type = scenes::ActorType::kVehicle;
+  waiting.type = input::ActorType::kVehicle;
   waiting.length = 4.9;
   waiting.width = 2.0;
   for (int i = 0; i < kPast + kFuture; ++i) {
@@ -647,9 +647,9 @@ TEST(RenderTest, WritesPictures) {
     waiting.steps.push_back(At(q.x, q.y));
     waiting.steps.back().heading = south_approach.HeadingAt(54.5);
   }
-  scenes::WindowTrack walker;
+  input::WindowTrack walker;
   walker.id = "ped-3";
-  walker.type = scenes::ActorType::kPedestrian;
+  walker.type = input::ActorType::kPedestrian;
   for (int i = 0; i < kPast + kFuture; ++i) walker.steps.push_back(At(c.x - 13.5, c.y + 6 + 0.13 * i));
   w.tracks.push_back(waiting);
   w.tracks.push_back(walker);

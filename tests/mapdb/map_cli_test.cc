@@ -258,5 +258,64 @@ TEST_F(MapCliTest, AutowareMapFolderUsesMapProjectorInfoYaml) {
   EXPECT_THAT(r.output, HasSubstr("map_projector_info.yaml: map_origin: missing"));
 }
 
+// Several versions of one map id: listed, read with --version, pruned by
+// --keep-versions, deleted one at a time.
+TEST_F(MapCliTest, VersionsAreListedReadByVersionAndPruned) {
+  const std::string tiny = testing::FixturePath("lanelet2/tiny.osm").string();
+  ASSERT_EQ(RunCli("ingest --db " + db_ + " --map-id m " + Demo()).exit_code, 0);
+  ASSERT_EQ(RunCli("ingest --db " + db_ + " --map-id m " + tiny).exit_code, 0);
+  RunResult r = RunCli("versions --db " + db_ + " m --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto versions = nlohmann::json::parse(r.output);
+  ASSERT_EQ(versions.size(), 2u);
+  EXPECT_EQ(versions[0]["version"], 2) << "newest first";
+  EXPECT_EQ(versions[1]["version"], 1);
+  const int demo_lanes = versions[1]["lanes"];
+  const int tiny_lanes = versions[0]["lanes"];
+  ASSERT_NE(demo_lanes, tiny_lanes);
+  r = RunCli("versions --db " + db_ + " m");
+  EXPECT_THAT(r.output, HasSubstr("2 versions of m, newest first"));
+
+  // --version reads that version; without it the latest.
+  EXPECT_EQ(nlohmann::json::parse(RunCli("info --db " + db_ + " m --json").output)["lanes"],
+            tiny_lanes);
+  const auto v1 = nlohmann::json::parse(RunCli("info --db " + db_ + " m --version 1 --json").output);
+  EXPECT_EQ(v1["version"], 1);
+  EXPECT_EQ(v1["lanes"], demo_lanes);
+  r = RunCli("export --db " + db_ + " m --version 1");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(static_cast<int>(nlohmann::json::parse(r.output)["features"].size()), demo_lanes);
+  r = RunCli("query --db " + db_ + " m --version 1 --point 0,0 --radius 5 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_FALSE(nlohmann::json::parse(r.output).empty()) << "the demo map crosses the origin";
+  r = RunCli("validate --db " + db_);
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("m: ok (v2)"));
+  EXPECT_THAT(r.output, HasSubstr("m: ok (v1)"));
+  r = RunCli("validate --db " + db_ + " m --version 1");
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("m: ok (v1)"));
+
+  // A third ingest keeping two prunes version 1.
+  r = RunCli("ingest --db " + db_ + " --map-id m --keep-versions 2 " + Demo());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("ingested m v3"));
+  EXPECT_THAT(r.output, HasSubstr("pruned v1 (keeping 2 versions)"));
+  r = RunCli("info --db " + db_ + " m --version 1");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.output, HasSubstr("map 'm' has no version 1 (it holds 3, 2)"));
+
+  // One version deleted, then the rest.
+  r = RunCli("delete --db " + db_ + " m --version 2");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("deleted m v2"));
+  EXPECT_EQ(nlohmann::json::parse(RunCli("versions --db " + db_ + " m --json").output).size(), 1u);
+  EXPECT_EQ(RunCli("validate --db " + db_).exit_code, 0);
+
+  EXPECT_EQ(RunCli("info --db " + db_ + " m --version 0").exit_code, 2);
+  EXPECT_EQ(RunCli("ingest --db " + db_ + " --keep-versions 0 " + Demo()).exit_code, 2);
+  EXPECT_EQ(RunCli("validate --db " + db_ + " --version 3").exit_code, 2);
+}
+
 }  // namespace
 }  // namespace lanercnn

@@ -1,6 +1,7 @@
 #include "lanercnn/model/decode.h"
 
 #include <cmath>
+#include <numbers>
 
 #include "gtest/gtest.h"
 #include "model/model_test_scene.h"
@@ -11,7 +12,7 @@ namespace {
 struct Fixture {
   std::unique_ptr<mapdb::MapStore> store;
   std::unique_ptr<mapdb::RegionGraph> region;
-  scenes::Window window;
+  input::Window window;
   SceneInput input;
   NetworkOutput output;
 };
@@ -111,6 +112,33 @@ TEST(DecodeTest, UnrefinedModesFollowTheProposalsAndProbabilitiesSumToOne) {
   EXPECT_EQ((*decoded)[1].status.code(), absl::StatusCode::kNotFound);
   ASSERT_EQ((*decoded)[1].modes.size(), 1u);
   EXPECT_EQ((*decoded)[1].modes[0].probability, 1.0);
+  // Every mode, the fallback's too, carries one heading per waypoint.
+  for (const ActorForecast& a : *decoded) {
+    const input::GridState& present = f.window.present(f.window.tracks[a.track_index]);
+    for (const ModeForecast& m : a.modes) {
+      EXPECT_EQ(m.headings, WaypointHeadings(present, m.positions));
+    }
+  }
+}
+
+TEST(DecodeTest, WaypointHeadingsFollowTheDirectionOfTravel) {
+  input::GridState present{true, 0.0, 0.0, 0.3, std::nullopt, std::nullopt};
+  // Standing still for a step (the present heading), then north, then west
+  // (pi, not -pi), then a sub-millimetre creep that keeps the last heading.
+  const std::vector<Vec2> path = {Vec2(0.0, 0.0), Vec2(0.0, 1.0), Vec2(-1.0, 1.0),
+                                  Vec2(-1.0005, 1.0)};
+  const std::vector<double> h = WaypointHeadings(present, path);
+  ASSERT_EQ(h.size(), 4u);
+  EXPECT_EQ(h[0], 0.3);
+  EXPECT_DOUBLE_EQ(h[1], std::numbers::pi / 2);
+  EXPECT_DOUBLE_EQ(h[2], std::numbers::pi);
+  EXPECT_DOUBLE_EQ(h[3], std::numbers::pi);
+  // No heading of its own and not moving yet: the path's first motion.
+  present.heading.reset();
+  EXPECT_DOUBLE_EQ(WaypointHeadings(present, path)[0], std::numbers::pi / 2);
+  // Never moving and no heading: 0.
+  EXPECT_EQ(WaypointHeadings(present, std::vector<Vec2>(3, Vec2(0.0, 0.0))),
+            std::vector<double>(3, 0.0));
 }
 
 TEST(DecodeTest, ZeroResidualsReproduceTheProposal) {

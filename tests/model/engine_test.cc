@@ -13,14 +13,15 @@ namespace {
 using ::testing::HasSubstr;
 using lanercnn::testing::RigidMotion;
 
-std::vector<int32_t> AllTargets(const scenes::Window& w) {
+std::vector<int32_t> AllTargets(const input::Window& w) {
   return std::vector<int32_t>(w.target_indices.begin(), w.target_indices.end());
 }
 
 ScenePrediction PredictMoved(const Engine& engine, const RigidMotion& m, const char* name) {
   auto store = lanercnn::testing::StoreWithMovedMap(m, name);
-  const scenes::Window w = lanercnn::testing::MovedScene(m);
-  auto out = engine.Predict(w, *store, AllTargets(w));
+  const input::Window w = lanercnn::testing::MovedScene(m);
+  mapdb::StoreRegionSource regions(*store);
+  auto out = engine.Predict(w, regions, AllTargets(w));
   EXPECT_TRUE(out.ok()) << out.status();
   return *out;
 }
@@ -96,7 +97,7 @@ TEST_F(EngineTest, InvariantToARigidMotionOfTheScene) {
 
 TEST_F(EngineTest, DeterministicAndThreadSafe) {
   auto store = lanercnn::testing::StoreWithMovedMap({}, "engine_determinism");
-  const scenes::Window w = lanercnn::testing::MovedScene({});
+  const input::Window w = lanercnn::testing::MovedScene({});
   const std::vector<int32_t> targets = AllTargets(w);
   auto region = store->LoadRegion("m", SceneRegion(w, targets, engine_.config()));
   ASSERT_TRUE(region.ok()) << region.status();

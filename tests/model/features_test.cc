@@ -22,15 +22,15 @@ mapdb::LaneGraph Moved(double angle, double tx, double ty) {
 }
 
 // A window with one target driving east on lane a at 5 m/s, moved likewise.
-scenes::Window MovedWindow(double angle, double tx, double ty) {
-  scenes::Window w;
+input::Window MovedWindow(double angle, double tx, double ty) {
+  input::Window w;
   w.id = "w@19";
   w.map_id = "m";
   w.past_steps = 20;
   w.future_steps = 30;
-  scenes::WindowTrack t;
+  input::WindowTrack t;
   t.id = "car";
-  t.type = scenes::ActorType::kVehicle;
+  t.type = input::ActorType::kVehicle;
   t.steps.resize(50);
   const double c = std::cos(angle), s = std::sin(angle);
   for (int i = 0; i < 20; ++i) {
@@ -58,7 +58,7 @@ Built Build(double angle, double tx, double ty) {
   req.map_id = "m";
   req.source_name = "m";
   EXPECT_TRUE(b.store->Ingest(req, Moved(angle, tx, ty)).ok());
-  const scenes::Window w = MovedWindow(angle, tx, ty);
+  const input::Window w = MovedWindow(angle, tx, ty);
   ActorHistory h;
   for (int i = 0; i < 20; ++i) {
     if (w.tracks[0].steps[i].valid) h.positions.push_back({w.tracks[0].steps[i].x, w.tracks[0].steps[i].y});
@@ -132,11 +132,11 @@ TEST(NodeFeaturesTest, InvariantToARigidMotionOfTheScene) {
 
 TEST(NodeFeaturesTest, RejectsBadInput) {
   const Built b = Build(0.0, 0.0, 0.0);
-  scenes::Window w = MovedWindow(0.0, 0, 0);
+  input::Window w = MovedWindow(0.0, 0, 0);
   w.tracks[0].steps[19].valid = false;
   EXPECT_EQ(NodeFeatures(*b.region, b.roi, w, w.tracks[0]).status().code(),
             absl::StatusCode::kInvalidArgument);
-  const scenes::Window ok = MovedWindow(0.0, 0, 0);
+  const input::Window ok = MovedWindow(0.0, 0, 0);
   EXPECT_FALSE(NodeFeatures(*b.region, b.roi, ok, ok.tracks[0], {.past_steps = 30}).ok());
 }
 

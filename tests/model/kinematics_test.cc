@@ -9,8 +9,8 @@ namespace lanercnn::model {
 namespace {
 
 // A track on a circle of radius r at speed v, positions only, 20 past steps.
-scenes::WindowTrack OnACircle(double r, double v, double dt) {
-  scenes::WindowTrack t;
+input::WindowTrack OnACircle(double r, double v, double dt) {
+  input::WindowTrack t;
   t.id = "circle";
   for (int i = 0; i < 20; ++i) {
     const double a = v * (i - 19) * dt / r;
@@ -43,7 +43,7 @@ TEST(KinematicsTest, CtrvContinuesACircleExactlyAndConstantVelocityLeavesIt) {
 }
 
 TEST(KinematicsTest, AStoppedActorStaysAndAnUnobservedTrackIsRefused) {
-  scenes::WindowTrack still;
+  input::WindowTrack still;
   still.id = "still";
   for (int i = 0; i < 20; ++i) still.steps.push_back({true, 4.0, -2.0, {}, {}, {}});
   auto m = EstimateMotion(still, 20, 0.1);
@@ -53,11 +53,11 @@ TEST(KinematicsTest, AStoppedActorStaysAndAnUnobservedTrackIsRefused) {
     EXPECT_EQ(p.x, 4.0);
     EXPECT_EQ(p.y, -2.0);
   }
-  scenes::WindowTrack unseen;
+  input::WindowTrack unseen;
   unseen.id = "unseen";
   unseen.steps.resize(20);
   EXPECT_EQ(EstimateMotion(unseen, 20, 0.1).status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_FALSE(IsObserved(scenes::GridState{true, NAN, 0.0, {}, {}, {}}));
+  EXPECT_FALSE(IsObserved(input::GridState{true, NAN, 0.0, {}, {}, {}}));
 }
 
 }  // namespace

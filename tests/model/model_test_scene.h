@@ -14,10 +14,10 @@
 #include <vector>
 
 #include "gtest/gtest.h"
+#include "lanercnn/input/window.h"
 #include "lanercnn/mapdb/map_store.h"
 #include "lanercnn/model/model_config.h"
 #include "lanercnn/model/scene_input.h"
-#include "lanercnn/scenes/windows.h"
 #include "mapdb/test_maps.h"
 #include "test_support.h"
 
@@ -49,8 +49,8 @@ inline mapdb::LaneGraph MovedSmallGraph(const RigidMotion& m) {
 // Four actors: "east" on lane a at 5 m/s, "left" on lane c at 3 m/s, "west"
 // on lane d at 4 m/s (no recorded heading), "far" 100 m off the map, and
 // "once" seen only at the present step on lane b. Steps: 20 past + 30 future.
-inline scenes::Window MovedScene(const RigidMotion& m) {
-  scenes::Window w;
+inline input::Window MovedScene(const RigidMotion& m) {
+  input::Window w;
   w.id = "scene@19";
   w.map_id = "m";
   w.past_steps = 20;
@@ -58,9 +58,9 @@ inline scenes::Window MovedScene(const RigidMotion& m) {
   w.dt = 0.1;
   auto add = [&](const char* id, double x0, double y0, double vx, double vy, bool heading,
                  int first_valid) {
-    scenes::WindowTrack t;
+    input::WindowTrack t;
     t.id = id;
-    t.type = scenes::ActorType::kVehicle;
+    t.type = input::ActorType::kVehicle;
     t.steps.resize(50);
     for (int i = first_valid; i < 20; ++i) {
       const double tt = (i - 19) * 0.1;

@@ -18,7 +18,7 @@ namespace {
 struct Scene {
   std::unique_ptr<mapdb::MapStore> store;
   std::unique_ptr<mapdb::RegionGraph> region;
-  scenes::Window window;
+  input::Window window;
 };
 
 Scene MakeScene(const char* name) {

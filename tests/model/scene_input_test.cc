@@ -16,7 +16,7 @@ using lanercnn::testing::RigidMotion;
 struct Encoded {
   std::unique_ptr<mapdb::MapStore> store;
   std::unique_ptr<mapdb::RegionGraph> region;
-  scenes::Window window;
+  input::Window window;
   SceneInput input;
 };
 
@@ -83,13 +83,13 @@ TEST(SceneInputTest, StacksRoisBlockDiagonally) {
 
 TEST(SceneInputTest, AShorterPastEncodesAsItsOldestStepsUnobserved) {
   const Encoded full = EncodeMoved({}, "scene_input_short_past");
-  const scenes::Window short_window = scenes::WithPastSteps(full.window, 8);
+  const input::Window short_window = input::WithPastSteps(full.window, 8);
   const std::vector<int32_t> tracks = {0, 1, 2, 3, 4};
   const ModelConfig config;
   auto from_short = EncodeScene(*full.region, short_window, tracks, config);
   ASSERT_TRUE(from_short.ok()) << from_short.status();
   auto from_padded =
-      EncodeScene(*full.region, scenes::WithPastSteps(short_window, config.past_steps), tracks, config);
+      EncodeScene(*full.region, input::WithPastSteps(short_window, config.past_steps), tracks, config);
   ASSERT_TRUE(from_padded.ok()) << from_padded.status();
   ASSERT_EQ(from_short->actors.size(), from_padded->actors.size());
   EXPECT_EQ(MaxAbsDiff(from_short->node_features, from_padded->node_features), 0.f);
@@ -155,7 +155,7 @@ TEST(SceneInputTest, InvariantToARigidMotionOfTheScene) {
 }
 
 TEST(SceneInputTest, SpeedFromVelocityOrPositions) {
-  scenes::Window w = lanercnn::testing::MovedScene({});
+  input::Window w = lanercnn::testing::MovedScene({});
   EXPECT_NEAR(EstimatePresentSpeed(w, w.tracks[0]), 5.0, 1e-9);
   EXPECT_NEAR(EstimatePresentSpeed(w, w.tracks[2]), 4.0, 1e-9);
   EXPECT_EQ(EstimatePresentSpeed(w, w.tracks[4]), 0.0) << "seen once";

@@ -483,6 +483,8 @@ TEST(ApiServices, MethodsExistWithTheirStreamingKinds) {
       {"MapService", "GetMap", Kind::kUnary, "GetMapRequest", "MapInfo"},
       {"MapService", "DeleteMap", Kind::kUnary, "DeleteMapRequest", "DeleteMapResponse"},
       {"MapService", "QueryLanes", Kind::kUnary, "QueryLanesRequest", "QueryLanesResponse"},
+      {"MapService", "ListMapVersions", Kind::kUnary, "ListMapVersionsRequest",
+       "ListMapVersionsResponse"},
       {"Admin", "ReloadModel", Kind::kUnary, "ReloadModelRequest", "ReloadModelResponse"},
       {"Admin", "GetServerStatus", Kind::kUnary, "GetServerStatusRequest", "ServerStatus"},
   };
@@ -506,8 +508,44 @@ TEST(ApiServices, MethodsExistWithTheirStreamingKinds) {
   }
   // No method exists that this table does not pin down.
   EXPECT_EQ(methods_per_service["lanercnn.v1.Forecaster"], 3);
-  EXPECT_EQ(methods_per_service["lanercnn.v1.MapService"], 5);
+  EXPECT_EQ(methods_per_service["lanercnn.v1.MapService"], 6);
   EXPECT_EQ(methods_per_service["lanercnn.v1.Admin"], 2);
+}
+
+// Map versions: every read that takes a version tells "unset" (the latest)
+// from any value, and the version lists are where clients look for them.
+TEST(ApiServices, MapVersionFieldsHavePresenceAndTheirNumbers) {
+  const pb::DescriptorPool* pool = pb::DescriptorPool::generated_pool();
+  const struct {
+    const char* message;
+    const char* field;
+    int number;
+  } pinned[] = {{"PredictRequest", "map_version", 2},
+                {"GetMapRequest", "version", 2},
+                {"DeleteMapRequest", "version", 3},
+                {"QueryLanesRequest", "map_version", 2}};
+  for (const auto& p : pinned) {
+    SCOPED_TRACE(std::string(p.message) + "." + p.field);
+    const pb::Descriptor* d = pool->FindMessageTypeByName(std::string(kPackage) + "." + p.message);
+    ASSERT_NE(d, nullptr);
+    const pb::FieldDescriptor* f = d->FindFieldByName(p.field);
+    ASSERT_NE(f, nullptr);
+    EXPECT_EQ(f->number(), p.number);
+    EXPECT_EQ(f->type(), pb::FieldDescriptor::TYPE_INT64);
+    EXPECT_TRUE(f->has_presence());
+  }
+  const pb::Descriptor* versions =
+      pool->FindMessageTypeByName(std::string(kPackage) + ".ListMapVersionsResponse");
+  ASSERT_NE(versions, nullptr);
+  EXPECT_TRUE(versions->FindFieldByName("versions")->is_repeated());
+  EXPECT_EQ(versions->FindFieldByName("versions")->message_type()->name(), "MapInfo");
+  const pb::FieldDescriptor* pruned =
+      lanercnn::v1::IngestMapResponse::descriptor()->FindFieldByName("pruned_versions");
+  ASSERT_NE(pruned, nullptr);
+  EXPECT_TRUE(pruned->is_repeated());
+  EXPECT_EQ(pruned->number(), 15);
+  EXPECT_NE(lanercnn::v1::ServerStatus::descriptor()->FindFieldByName("keep_map_versions"),
+            nullptr);
 }
 
 TEST(ApiServices, GeneratedGrpcStubsHaveTheStreamingSignatures) {

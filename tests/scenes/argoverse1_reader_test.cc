@@ -70,7 +70,7 @@ TEST(Argoverse1ReaderTest, TimeStartsAtTheFirstTimestampAndAgentIsFocal) {
   ASSERT_EQ(s.actors.size(), 4u);
   const Actor* av = FindActor(s, kAv);
   ASSERT_NE(av, nullptr);
-  EXPECT_EQ(av->type, ActorType::kVehicle);
+  EXPECT_EQ(av->type, input::ActorType::kVehicle);
   ASSERT_EQ(av->states.size(), 4u);
   EXPECT_THAT(Times(*av), ElementsAre(0.0, 0.1, 0.2, 0.3));  // Sweep index / 10.
   for (size_t k = 0; k < 4; ++k) {
@@ -80,11 +80,11 @@ TEST(Argoverse1ReaderTest, TimeStartsAtTheFirstTimestampAndAgentIsFocal) {
     EXPECT_FALSE(av->states[k].vx.has_value());
   }
   EXPECT_FALSE(av->length.has_value());
-  EXPECT_EQ(FindActor(s, kAgent)->type, ActorType::kVehicle);
+  EXPECT_EQ(FindActor(s, kAgent)->type, input::ActorType::kVehicle);
   EXPECT_EQ(FindActor(s, kAgent)->states.size(), 3u);
-  EXPECT_EQ(FindActor(s, kOther)->type, ActorType::kVehicle);  // AV1 OTHERS: vehicles.
+  EXPECT_EQ(FindActor(s, kOther)->type, input::ActorType::kVehicle);  // AV1 OTHERS: vehicles.
   EXPECT_EQ(FindActor(s, kOther)->states.size(), 3u);
-  EXPECT_EQ(FindActor(s, kRobot)->type, ActorType::kUnknown);
+  EXPECT_EQ(FindActor(s, kRobot)->type, input::ActorType::kUnknown);
   EXPECT_THAT(Times(*FindActor(s, kRobot)), ElementsAre(0.2, 0.3));
 }
 

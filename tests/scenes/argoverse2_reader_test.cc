@@ -71,7 +71,7 @@ TEST(Argoverse2ScenarioReaderTest, MapsColumnsTypesFocalAndTime) {
   for (const Actor& a : s.actors) ids.push_back(a.id);
   EXPECT_THAT(ids, ElementsAre("100", "AV", "200", "300", "400", "500"));
   const Actor* focal = FindActor(s, "100");
-  EXPECT_EQ(focal->type, ActorType::kVehicle);
+  EXPECT_EQ(focal->type, input::ActorType::kVehicle);
   EXPECT_THAT(Times(*focal), ElementsAre(0.0, 0.1, 0.2, 0.3, 0.4));
   EXPECT_EQ(focal->states[1].x, 1.2);
   EXPECT_EQ(focal->states[1].y, 5.0);
@@ -79,15 +79,15 @@ TEST(Argoverse2ScenarioReaderTest, MapsColumnsTypesFocalAndTime) {
   EXPECT_EQ(focal->states[1].vx, 2.0);
   EXPECT_EQ(focal->states[1].vy, 0.0);
   EXPECT_FALSE(focal->length.has_value());  // AV2 scenarios carry no sizes.
-  EXPECT_EQ(FindActor(s, "AV")->type, ActorType::kVehicle);
+  EXPECT_EQ(FindActor(s, "AV")->type, input::ActorType::kVehicle);
   const Actor* ped = FindActor(s, "200");
-  EXPECT_EQ(ped->type, ActorType::kPedestrian);
+  EXPECT_EQ(ped->type, input::ActorType::kPedestrian);
   ASSERT_EQ(ped->states.size(), 3u);
   EXPECT_FALSE(ped->states[1].heading.has_value());
   EXPECT_EQ(ped->states[1].vy, 1.0);
-  EXPECT_EQ(FindActor(s, "300")->type, ActorType::kUnknown);
-  EXPECT_EQ(FindActor(s, "400")->type, ActorType::kUnknown);
-  EXPECT_EQ(FindActor(s, "500")->type, ActorType::kCyclist);
+  EXPECT_EQ(FindActor(s, "300")->type, input::ActorType::kUnknown);
+  EXPECT_EQ(FindActor(s, "400")->type, input::ActorType::kUnknown);
+  EXPECT_EQ(FindActor(s, "500")->type, input::ActorType::kCyclist);
   EXPECT_EQ(FindActor(s, "600"), nullptr);
 }
 
@@ -126,7 +126,7 @@ TEST(Argoverse2SensorReaderTest, CityFrameCuboidsWithExactRelativeTime) {
   ASSERT_TRUE(ValidateScene(s).ok()) << ValidateScene(s);
   const Actor* car = FindActor(s, "aaaaaaaa-0000-4000-8000-000000000001");
   ASSERT_NE(car, nullptr);
-  EXPECT_EQ(car->type, ActorType::kVehicle);
+  EXPECT_EQ(car->type, input::ActorType::kVehicle);
   // Nanoseconds since the first sweep, subtracted in integers.
   EXPECT_THAT(Times(*car), ElementsAre(0.0, 0.099999, 0.200001, 0.3));
   EXPECT_EQ(car->states[2].x, 502.0);  // The first of the two rows at that sweep.
@@ -135,12 +135,12 @@ TEST(Argoverse2SensorReaderTest, CityFrameCuboidsWithExactRelativeTime) {
   EXPECT_FALSE(car->states[2].vx.has_value());  // Cuboids have no velocity.
   EXPECT_EQ(car->length, 4.5);
   EXPECT_EQ(car->width, 1.9);
-  EXPECT_EQ(FindActor(s, "bbbbbbbb-0000-4000-8000-000000000002")->type, ActorType::kPedestrian);
-  EXPECT_EQ(FindActor(s, "cccccccc-0000-4000-8000-000000000003")->type, ActorType::kUnknown);
+  EXPECT_EQ(FindActor(s, "bbbbbbbb-0000-4000-8000-000000000002")->type, input::ActorType::kPedestrian);
+  EXPECT_EQ(FindActor(s, "cccccccc-0000-4000-8000-000000000003")->type, input::ActorType::kUnknown);
   const Actor* saucer = FindActor(s, "dddddddd-0000-4000-8000-000000000004");
-  EXPECT_EQ(saucer->type, ActorType::kUnknown);
+  EXPECT_EQ(saucer->type, input::ActorType::kUnknown);
   EXPECT_EQ(saucer->states.size(), 1u);
-  EXPECT_EQ(FindActor(s, "eeeeeeee-0000-4000-8000-000000000005")->type, ActorType::kVehicle);
+  EXPECT_EQ(FindActor(s, "eeeeeeee-0000-4000-8000-000000000005")->type, input::ActorType::kVehicle);
 }
 
 std::string Av2MapId(const fs::path& dir) {
@@ -175,7 +175,7 @@ TEST(Argoverse2ScenarioReaderTest, ReadsTheRealScenario) {
   EXPECT_THAT(s.focal_actor_ids, ElementsAre("138951"));
   const Actor* focal = FindActor(s, "138951");
   ASSERT_NE(focal, nullptr);
-  EXPECT_EQ(focal->type, ActorType::kVehicle);
+  EXPECT_EQ(focal->type, input::ActorType::kVehicle);
   ASSERT_EQ(focal->states.size(), 110u);  // 11 s at 10 Hz.
   EXPECT_DOUBLE_EQ(focal->states.back().t, 10.9);
   std::cout << absl::StrFormat("argoverse2: 1 recording, %d actors, %d states; %s\n",
@@ -210,7 +210,7 @@ TEST(Argoverse2SensorReaderTest, ReadsTheThreeRealSensorLogs) {
     double last = 0;
     for (const Actor& a : r->scene.actors) {
       last = std::max(last, a.states.back().t);
-      vehicles += IsVehicleType(a.type) ? 1 : 0;
+      vehicles += input::IsVehicleType(a.type) ? 1 : 0;
     }
     EXPECT_NEAR(last, 15.5, 0.3) << csv;
     actors += static_cast<int64_t>(r->scene.actors.size());

@@ -96,7 +96,7 @@ TEST(CommonRoadReaderTest, Mixed2020aValues) {
   const ReadResult r = ReadOk(Fixture("mixed_2020a.cr.xml"), "mixed_2020a.cr.xml");
   const Actor* car = FindActor(r.scene, "10");
   ASSERT_NE(car, nullptr);
-  EXPECT_EQ(car->type, ActorType::kVehicle);
+  EXPECT_EQ(car->type, input::ActorType::kVehicle);
   EXPECT_DOUBLE_EQ(*car->length, 4.5);
   EXPECT_DOUBLE_EQ(*car->width, 1.8);
   EXPECT_THAT(Times(*car), ElementsAre(0.0, 0.1, 0.2, 0.3, 0.4));  // Sorted.
@@ -117,7 +117,7 @@ TEST(CommonRoadReaderTest, Mixed2020aValues) {
 
   const Actor* ped = FindActor(r.scene, "11");
   ASSERT_NE(ped, nullptr);
-  EXPECT_EQ(ped->type, ActorType::kPedestrian);
+  EXPECT_EQ(ped->type, input::ActorType::kPedestrian);
   EXPECT_FALSE(ped->length.has_value());  // Circle: no rectangle size.
   EXPECT_FALSE(ped->width.has_value());
   EXPECT_THAT(Times(*ped), ElementsAre(0.0, 0.2));  // The NaN state is gone.
@@ -129,7 +129,7 @@ TEST(CommonRoadReaderTest, Mixed2020aValues) {
 
   const Actor* odd = FindActor(r.scene, "12");
   ASSERT_NE(odd, nullptr);
-  EXPECT_EQ(odd->type, ActorType::kUnknown);
+  EXPECT_EQ(odd->type, input::ActorType::kUnknown);
   EXPECT_DOUBLE_EQ(*odd->length, 6.0);
   EXPECT_THAT(Times(*odd), ElementsAre(0.0, 0.3));
   EXPECT_NEAR(*odd->states[1].vx, -5.0, kEps);
@@ -152,7 +152,7 @@ TEST(CommonRoadReaderTest, Legacy2018bObstacleWithRole) {
 
   const Actor& truck = r.scene.actors[0];
   EXPECT_EQ(truck.id, "30");
-  EXPECT_EQ(truck.type, ActorType::kTruck);
+  EXPECT_EQ(truck.type, input::ActorType::kTruck);
   EXPECT_DOUBLE_EQ(*truck.length, 12.0);
   EXPECT_DOUBLE_EQ(*truck.width, 2.5);
   EXPECT_THAT(Times(truck), ElementsAre(0.0, 0.1, 0.2));
@@ -163,7 +163,7 @@ TEST(CommonRoadReaderTest, Legacy2018bObstacleWithRole) {
 
   const Actor& bus = r.scene.actors[1];
   EXPECT_EQ(bus.id, "31");
-  EXPECT_EQ(bus.type, ActorType::kBus);
+  EXPECT_EQ(bus.type, input::ActorType::kBus);
   EXPECT_THAT(Times(bus), ElementsAre(0.5, 0.6));  // <time> is a step index.
 }
 
@@ -279,7 +279,7 @@ TEST(CommonRoadReaderTest, DuplicateObstacleIdDropsTheSecond) {
 </commonRoad>)";
   const ReadResult r = ReadOk(bytes, "dup.cr.xml");
   ASSERT_EQ(r.scene.actors.size(), 1u);
-  EXPECT_EQ(r.scene.actors[0].type, ActorType::kVehicle);
+  EXPECT_EQ(r.scene.actors[0].type, input::ActorType::kVehicle);
   EXPECT_FALSE(r.scene.actors[0].states[0].heading.has_value());
   EXPECT_FALSE(r.scene.actors[0].states[0].vx.has_value());
   EXPECT_EQ(r.report.rows, 3);
@@ -299,7 +299,7 @@ TEST(CommonRoadReaderTest, VelocityVectorForm) {
 </commonRoad>)";
   const ReadResult r = ReadOk(bytes, "pm.cr.xml");
   ASSERT_EQ(r.scene.actors.size(), 1u);
-  EXPECT_EQ(r.scene.actors[0].type, ActorType::kCyclist);
+  EXPECT_EQ(r.scene.actors[0].type, input::ActorType::kCyclist);
   EXPECT_DOUBLE_EQ(*r.scene.actors[0].states[0].vx, 3.0);
   EXPECT_DOUBLE_EQ(*r.scene.actors[0].states[0].vy, -4.0);
 }
@@ -385,7 +385,7 @@ FolderTotals ReadFolder(const std::string& folder) {
     EXPECT_DOUBLE_EQ(scene.dt, 0.1) << path;
     int64_t states = 0;
     for (const Actor& a : scene.actors) {
-      ++totals.actors_by_type[std::string(ActorTypeName(a.type))];
+      ++totals.actors_by_type[std::string(input::ActorTypeName(a.type))];
       states += static_cast<int64_t>(a.states.size());
       for (size_t i = 1; i < a.states.size(); i += 7) {  // A sample is plenty for a median.
         const ActorState& p = a.states[i - 1];

@@ -83,7 +83,7 @@ TEST(InteractionReaderTest, KeepsTheGoodStatesWithTheirFields) {
 
   const Actor* car = FindActor(s, "1");
   ASSERT_NE(car, nullptr);
-  EXPECT_EQ(car->type, ActorType::kVehicle);
+  EXPECT_EQ(car->type, input::ActorType::kVehicle);
   EXPECT_EQ(car->length, 4.5);
   EXPECT_EQ(car->width, 1.8);
   EXPECT_THAT(Times(*car), ElementsAre(0.1, 0.2, 0.3, 0.4));
@@ -95,15 +95,15 @@ TEST(InteractionReaderTest, KeepsTheGoodStatesWithTheirFields) {
 
   const Actor* truck = FindActor(s, "2");
   ASSERT_NE(truck, nullptr);
-  EXPECT_EQ(truck->type, ActorType::kTruck);
+  EXPECT_EQ(truck->type, input::ActorType::kTruck);
   EXPECT_THAT(Times(*truck), ElementsAre(0.1, 0.2, 0.3, 0.4));  // Sorted.
   EXPECT_EQ(truck->states[1].y, 40.2);
   EXPECT_EQ(truck->states[0].heading, 1.5708);
 
-  EXPECT_EQ(FindActor(s, "3")->type, ActorType::kUnknown);
+  EXPECT_EQ(FindActor(s, "3")->type, input::ActorType::kUnknown);
   EXPECT_EQ(FindActor(s, "3")->states.size(), 2u);
   EXPECT_THAT(Times(*FindActor(s, "4")), ElementsAre(0.1, 0.2, 0.5, 0.6));  // Gap kept.
-  EXPECT_EQ(FindActor(s, "6")->type, ActorType::kBus);
+  EXPECT_EQ(FindActor(s, "6")->type, input::ActorType::kBus);
   EXPECT_EQ(FindActor(s, "6")->length, 12.0);
 }
 
@@ -136,7 +136,7 @@ TEST(InteractionReaderTest, FindsColumnsByNameAndTakesPedestrianFiles) {
   ASSERT_EQ(r->scene.actors.size(), 1u);
   const Actor& p = r->scene.actors[0];
   EXPECT_EQ(p.id, "P1");
-  EXPECT_EQ(p.type, ActorType::kPedestrian);
+  EXPECT_EQ(p.type, input::ActorType::kPedestrian);
   EXPECT_FALSE(p.length.has_value());
   ASSERT_EQ(p.states.size(), 2u);
   EXPECT_EQ(p.states[1].x, 1.55);
@@ -158,7 +158,7 @@ TEST(InteractionReaderTest, QuotedFieldsAndSignsParse) {
   ASSERT_TRUE(r.ok()) << r.status();
   ASSERT_EQ(r->scene.actors.size(), 1u);
   EXPECT_EQ(r->scene.actors[0].id, "7,a");
-  EXPECT_EQ(r->scene.actors[0].type, ActorType::kVehicle);
+  EXPECT_EQ(r->scene.actors[0].type, input::ActorType::kVehicle);
   EXPECT_EQ(r->scene.actors[0].states[0].x, 1.5);
   EXPECT_EQ(r->scene.actors[0].states[0].y, -20.0);
   EXPECT_EQ(r->report.malformed, 1);
@@ -200,7 +200,7 @@ TEST(InteractionReaderTest, ReadsEveryRealTrackFileWithoutMalformedRows) {
     EXPECT_FALSE(r->scene.actors.empty()) << f;
     EXPECT_TRUE(ValidateScene(r->scene).ok()) << f;
     actors += static_cast<int64_t>(r->scene.actors.size());
-    for (const Actor& a : r->scene.actors) vehicles += IsVehicleType(a.type) ? 1 : 0;
+    for (const Actor& a : r->scene.actors) vehicles += input::IsVehicleType(a.type) ? 1 : 0;
     total.Merge(r->report);
   }
   EXPECT_EQ(vehicles, actors);

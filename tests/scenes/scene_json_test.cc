@@ -64,7 +64,7 @@ TEST(SceneJsonTest, ReadsTheFixture) {
   ASSERT_EQ(s.actors.size(), 3u);
   const Actor& car = s.actors[0];
   EXPECT_EQ(car.id, "12");
-  EXPECT_EQ(car.type, ActorType::kVehicle);
+  EXPECT_EQ(car.type, input::ActorType::kVehicle);
   EXPECT_EQ(car.length, 4.5);
   EXPECT_EQ(car.width, 1.8);
   ASSERT_EQ(car.states.size(), 3u);
@@ -73,13 +73,13 @@ TEST(SceneJsonTest, ReadsTheFixture) {
   EXPECT_EQ(car.states[2].heading, 0.1);
   EXPECT_EQ(car.states[2].vx, 1.0);
   const Actor& walker = s.actors[1];
-  EXPECT_EQ(walker.type, ActorType::kPedestrian);
+  EXPECT_EQ(walker.type, input::ActorType::kPedestrian);
   EXPECT_FALSE(walker.length.has_value());
   EXPECT_FALSE(walker.states[1].heading.has_value());  // null = not given.
   EXPECT_FALSE(walker.states[1].vx.has_value());
   EXPECT_EQ(walker.states[1].y, 7.375);
   // An unknown type string is kept as unknown and counted once per actor.
-  EXPECT_EQ(s.actors[2].type, ActorType::kUnknown);
+  EXPECT_EQ(s.actors[2].type, input::ActorType::kUnknown);
   EXPECT_EQ(s.actors[2].length, 2.0);
   EXPECT_EQ(r->report.unknown_types, 1);
   EXPECT_THAT(r->report.examples,
@@ -226,7 +226,7 @@ TEST(SceneJsonTest, StateProblemsAreCountedNotFatal) {
   EXPECT_EQ(r->report.out_of_order, 2);
   EXPECT_EQ(r->report.duplicate_timestamps, 1);
   EXPECT_EQ(r->report.gaps, 1);
-  EXPECT_EQ(r->scene.actors[0].type, ActorType::kBus);
+  EXPECT_EQ(r->scene.actors[0].type, input::ActorType::kBus);
   EXPECT_EQ(r->scene.actors[0].states[0].x, 0.0);  // The first t=0.1 is kept.
   EXPECT_EQ(r->scene.dt, 0.1);                     // The default.
 }
@@ -234,7 +234,7 @@ TEST(SceneJsonTest, StateProblemsAreCountedNotFatal) {
 TEST(SceneJsonTest, NonFiniteValuesAreWrittenAsNull) {
   Scene s;
   s.map_id = "m";
-  s.actors.push_back({"a", ActorType::kVehicle, std::nullopt, std::nullopt,
+  s.actors.push_back({"a", input::ActorType::kVehicle, std::nullopt, std::nullopt,
                       {{0.0, 1.0, 2.0, NAN, std::nullopt, std::nullopt}}});
   const std::string text = WriteSceneJson(s);
   EXPECT_THAT(text, HasSubstr("\"heading\":null"));

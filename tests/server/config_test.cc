@@ -66,7 +66,8 @@ TEST(Config, KinematicForecastsReplaceTheDefaultTable) {
   ASSERT_EQ(p.kinematic_forecasts_size(), 2);
   auto message = [&](const char* json) { return std::string(ParseConfigJson(json, c).message()); };
   EXPECT_NE(message(R"({"forecast_policy": {"kinematic_forecasts": {"pedestrian": "lanercnn"}}})")
-                .find("kinematic_forecasts.pedestrian: unknown kinematic forecaster 'lanercnn'"),
+                .find(R"("forecast_policy.kinematic_forecasts.pedestrian" is not valid: unknown )"
+                      R"(kinematic forecaster 'lanercnn')"),
             std::string::npos);
   EXPECT_NE(message(R"({"forecast_policy": {"kinematic_forecasts": {"horse": "ctrv"}}})").find("horse"),
             std::string::npos);
@@ -78,10 +79,15 @@ TEST(Config, KinematicForecastsReplaceTheDefaultTable) {
 TEST(Config, MistakesAreNamed) {
   ServerConfig c;
   auto message = [&](const char* json) { return std::string(ParseConfigJson(json, c).message()); };
-  EXPECT_NE(message(R"({"wokers": 2})").find("wokers: unknown key"), std::string::npos);
+  EXPECT_NE(message(R"({"wokers": 2})").find(R"(server config: unknown key "wokers")"),
+            std::string::npos);
   EXPECT_NE(message(R"({"limits": {"max_actors": 2}})").find("limits.max_actors"),
             std::string::npos);
-  EXPECT_NE(message(R"({"workers": "two"})").find("workers: expected an integer"),
+  EXPECT_NE(message(R"({"workers": "two"})").find(R"("workers" must be an integer)"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"forecast_policy": {"forecast_actor_types": ["vehicle", "tank"]}})")
+                .find(R"("forecast_policy.forecast_actor_types[1]" is not valid: unknown actor )"
+                      R"(type 'tank')"),
             std::string::npos);
   EXPECT_NE(message(R"({"auth_token": "x"})").find("auth_token_file"), std::string::npos);
   EXPECT_NE(message(R"({"forecast_policy": {"forecast_actor_types": ["tank"]}})").find("tank"),
@@ -109,6 +115,14 @@ TEST(Config, RangesAreChecked) {
               c.limits.max_pending_stream_ticks = 0;
             }).find("max_pending_stream_ticks"),
             std::string::npos);
+  EXPECT_NE(invalid([](ServerConfig& c) { c.keep_map_versions = 0; }).find("keep_map_versions"),
+            std::string::npos);
+  ServerConfig kept;
+  EXPECT_EQ(kept.keep_map_versions, 3);
+  ASSERT_TRUE(ParseConfigJson(R"({"keep_map_versions": 5})", kept).ok());
+  EXPECT_EQ(kept.keep_map_versions, 5);
+  EXPECT_TRUE(ValidateConfig(kept).ok());
+  EXPECT_FALSE(ParseConfigJson(R"({"keep_map_versions": "five"})", kept).ok());
 }
 
 TEST(Config, FileAndTokenFile) {

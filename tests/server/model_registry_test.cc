@@ -127,6 +127,11 @@ TEST(ModelVersionPolicy, ValMetricsAreTheNumericEntries) {
   EXPECT_DOUBLE_EQ(m.at("min_ade"), 1.5);
   EXPECT_DOUBLE_EQ(m.at("windows"), 100);
   EXPECT_DOUBLE_EQ(m.at("by_type.vehicle"), 1.25);
+  // The trainer's per-source rows are two levels deep.
+  const auto nested = ParseValMetrics(
+      R"({"minFDE6": 0.9, "sources": {"highd": {"minFDE6": 1.5, "targets": 7}}})");
+  EXPECT_EQ(nested.size(), 3u);
+  EXPECT_DOUBLE_EQ(nested.at("sources.highd.minFDE6"), 1.5);
   EXPECT_TRUE(ParseValMetrics("not json").empty());
   EXPECT_TRUE(ParseValMetrics("[1, 2]").empty());
 }

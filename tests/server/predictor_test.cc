@@ -165,6 +165,82 @@ TEST_F(PredictorTest, AnActorAwayFromTheLanesIsSkippedOffMap) {
   EXPECT_EQ(out.skipped_actors(0).reason(), v1::FORECAST_SKIP_REASON_OFF_MAP);
 }
 
+// The demo map moved `dy` metres north, ingested as the next version.
+int64_t IngestShiftedDemo(mapdb::MapStore& store, double dy, int keep_versions = 0) {
+  auto bytes = mapdb::ReadFile(testing::SourcePath("data/demo_intersection.osm").string());
+  EXPECT_TRUE(bytes.ok());
+  auto graph =
+      mapdb::ImportMap(*bytes, "demo_intersection.osm", mapdb::MapFormat::kUnspecified, {});
+  EXPECT_TRUE(graph.ok()) << graph.status();
+  for (mapdb::Lane& lane : graph->lanes) {
+    for (mapdb::Polyline* line : {&lane.centerline, &lane.left_boundary, &lane.right_boundary}) {
+      for (mapdb::Point2& p : *line) p.y += dy;
+    }
+  }
+  mapdb::IngestRequest req;
+  req.map_id = "demo";
+  req.source_name = "demo_shifted.osm";
+  req.keep_versions = keep_versions;
+  auto info = store.Ingest(req, *graph);
+  EXPECT_TRUE(info.ok()) << info.status();
+  return info.ok() ? info->version : 0;
+}
+
+// A request pinned to any held version is answered on that version's map,
+// whatever was ingested since; once pruned it is FAILED_PRECONDITION naming
+// the versions held.
+TEST_F(PredictorTest, PinnedVersionsAreAnsweredOnTheirOwnMapUntilPruned) {
+  const int64_t v1 = version_;
+  const int64_t v2 = IngestShiftedDemo(*store_, 30.0);  // The car's lane is 30 m away in v2.
+  v1::PredictRequest r = EastboundCar();
+  v1::PredictResponse out;
+  PredictTrace trace;
+  r.set_map_version(v1);
+  ASSERT_TRUE(Run(r, out, trace, Context()).ok());
+  EXPECT_EQ(out.map_version(), v1);
+  EXPECT_EQ(out.forecasts_size(), 1);
+  r.set_map_version(v2);
+  v1::PredictResponse on_v2;
+  ASSERT_TRUE(Run(r, on_v2, trace, Context()).ok());
+  EXPECT_EQ(on_v2.map_version(), v2);
+  EXPECT_EQ(on_v2.forecasts_size(), 0);
+  ASSERT_EQ(on_v2.skipped_actors_size(), 1);
+  EXPECT_EQ(on_v2.skipped_actors(0).reason(), v1::FORECAST_SKIP_REASON_OFF_MAP);
+  v1::PredictResponse latest;
+  ASSERT_TRUE(Run(EastboundCar(), latest, trace, Context()).ok());
+  EXPECT_EQ(latest.map_version(), v2);
+
+  // Two more versions: the store keeps three, so v1 is pruned.
+  const int64_t v3 = IngestShiftedDemo(*store_, 30.0);
+  const int64_t v4 = IngestShiftedDemo(*store_, 30.0);
+  r.set_map_version(v1);
+  RpcError e = Run(r, out, trace, Context());
+  EXPECT_EQ(e.code, absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(e.reason, v1::ERROR_REASON_MAP_VERSION_UNAVAILABLE);
+  EXPECT_EQ(e.metadata.at("held_versions"), absl::StrFormat("%d,%d,%d", v4, v3, v2));
+  r.set_map_version(v2);
+  EXPECT_TRUE(Run(r, out, trace, Context()).ok());
+}
+
+// A version resolved (a catalog that remembers answers, as a replica's does)
+// and pruned before its region is read: the request is not answered from
+// another version, it fails as not held.
+TEST_F(PredictorTest, AVersionPrunedAfterItWasResolvedIsNotHeldNeverAMix) {
+  MapCatalog remembering(*store_, 3600.0);
+  RegionCache regions(*store_, 64 << 20, 50.0);
+  Predictor predictor(config_, remembering, regions, *models_);
+  ASSERT_TRUE(remembering.Get("demo", version_).ok());
+  const int64_t v2 = IngestShiftedDemo(*store_, 30.0, /*keep_versions=*/1);  // Prunes version_.
+  v1::PredictRequest r = EastboundCar();
+  r.set_map_version(version_);
+  v1::PredictResponse out;
+  PredictTrace trace;
+  ASSERT_TRUE(predictor.Validate(r).ok());
+  RpcError e = predictor.Run(r, Context(), out, trace);
+  EXPECT_EQ(e.code, absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(e.metadata.at("held_versions"), std::to_string(v2));
+}
+
 TEST_F(PredictorTest, ANewVersionIsUsedAndReported) {
   v1::PredictResponse out;
   PredictTrace trace;

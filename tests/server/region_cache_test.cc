@@ -64,7 +64,9 @@ TEST_F(RegionCacheTest, AReingestedMapIsANewKeyAndOldHoldersKeepTheirs) {
   ASSERT_TRUE(fresh.ok());
   EXPECT_FALSE(fresh->hit);
   EXPECT_EQ(fresh->region->map_version(), v2);
-  // A caller asking for a version that is gone gets what the store holds now.
+  // A caller asking for a version that is gone (deleted or pruned since it
+  // resolved it) gets the latest the store holds, never part of the old one.
+  ASSERT_TRUE(store_->DeleteMapVersion("demo", version_).ok());
   RegionCache other(*store_, 64 << 20, 50.0);
   auto gone = other.Get("demo", version_, {-60, -10, -20, 10});
   ASSERT_TRUE(gone.ok());
@@ -73,6 +75,29 @@ TEST_F(RegionCacheTest, AReingestedMapIsANewKeyAndOldHoldersKeepTheirs) {
   cache.Forget("demo");
   EXPECT_EQ(cache.entries(), 0);
   EXPECT_EQ(cache.bytes(), 0);
+}
+
+// Held versions of one map are separate entries, side by side; forgetting a
+// pruned version drops only its entries.
+TEST_F(RegionCacheTest, HeldVersionsAreCachedSideBySide) {
+  RegionCache cache(*store_, 64 << 20, 50.0);
+  const int64_t v2 = testing::IngestDemo(*store_);
+  for (int64_t v : {version_, v2}) {
+    auto miss = cache.Get("demo", v, {-60, -10, -20, 10});
+    ASSERT_TRUE(miss.ok()) << miss.status();
+    EXPECT_FALSE(miss->hit);
+    EXPECT_EQ(miss->region->map_version(), v);
+  }
+  for (int64_t v : {version_, v2}) {
+    auto hit = cache.Get("demo", v, {-60, -10, -20, 10});
+    ASSERT_TRUE(hit.ok());
+    EXPECT_TRUE(hit->hit) << "v" << v;
+    EXPECT_EQ(hit->region->map_version(), v);
+  }
+  EXPECT_EQ(cache.entries(), 2);
+  cache.Forget("demo", version_);
+  EXPECT_EQ(cache.entries(), 1);
+  EXPECT_TRUE(cache.Get("demo", v2, {-60, -10, -20, 10})->hit);
 }
 
 TEST_F(RegionCacheTest, TheBudgetEvictsLeastRecentlyUsed) {

@@ -33,7 +33,7 @@ TEST(SceneRequest, IrregularStatesAreInterpolatedOntoTheGrid) {
   const SceneRequest s = BuildSceneRequest(r, ForecastPolicy{}, GridSpec{});
   EXPECT_EQ(s.reference_time_us, 12'100'000);
   ASSERT_EQ(s.window.tracks.size(), 1u);
-  const scenes::WindowTrack& t = s.window.tracks[0];
+  const input::WindowTrack& t = s.window.tracks[0];
   ASSERT_EQ(t.steps.size(), 50u);
   for (int i = 0; i < 20; ++i) {
     SCOPED_TRACE(i);
@@ -58,7 +58,7 @@ TEST(SceneRequest, TheDefaultReferenceIsTheLatestStateAndEarlyStepsAreMasked) {
   ASSERT_EQ(s.window.tracks.size(), 1u);
   EXPECT_EQ(s.track_of_actor[0], -1);
   EXPECT_EQ(s.track_of_actor[1], 0);
-  const scenes::WindowTrack& b = s.window.tracks[0];
+  const input::WindowTrack& b = s.window.tracks[0];
   for (int i = 0; i < 12; ++i) EXPECT_FALSE(b.steps[i].valid) << i;  // Before its first state.
   for (int i = 12; i < 20; ++i) EXPECT_TRUE(b.steps[i].valid) << i;
   ASSERT_EQ(s.skipped.size(), 1u);
@@ -76,7 +76,7 @@ TEST(SceneRequest, ARecentLastStateIsExtrapolatedToThePresent) {
   r.set_reference_time_us(1'000'000);  // 100 ms later.
   const SceneRequest s = BuildSceneRequest(r, ForecastPolicy{}, GridSpec{});
   ASSERT_EQ(s.window.tracks.size(), 1u);
-  const scenes::GridState& now = s.window.tracks[0].steps[19];
+  const input::GridState& now = s.window.tracks[0].steps[19];
   ASSERT_TRUE(now.valid);
   EXPECT_NEAR(now.x, 10.0, 1e-9);
   ASSERT_TRUE(now.heading.has_value());
@@ -180,7 +180,7 @@ TEST(SceneRequest, HeadingsInterpolateAlongTheShorterArc) {
   *r.add_actors() = a;
   r.set_reference_time_us(200'000);
   const SceneRequest s = BuildSceneRequest(r, ForecastPolicy{}, GridSpec{});
-  const scenes::GridState& mid = s.window.tracks[0].steps[18];  // t = 0.1 s.
+  const input::GridState& mid = s.window.tracks[0].steps[18];  // t = 0.1 s.
   ASSERT_TRUE(mid.heading.has_value());
   EXPECT_NEAR(std::remainder(*mid.heading - (3.0 + (2 * M_PI - 6.0) / 2), 2 * M_PI), 0.0, 1e-9);
 }

@@ -45,6 +45,8 @@ TEST(ServerFlags, MistakesExitWithTwoAndHelpWithZero) {
   EXPECT_EQ(Parse({"--no-such-flag"}).exit_code, 2);
   EXPECT_EQ(Parse({"--workers", "many"}).exit_code, 2);
   EXPECT_EQ(Parse({"--log-format", "xml"}).exit_code, 2);
+  EXPECT_EQ(Parse({"--keep-map-versions", "0"}).exit_code, 2);
+  EXPECT_EQ(Parse({"--keep-map-versions", "5"}).config.keep_map_versions, 5);
   EXPECT_EQ(Parse({"--config", "/nonexistent.json"}).exit_code, 2);
   const CommandLine help = Parse({"--help"});
   EXPECT_TRUE(help.exit_now);

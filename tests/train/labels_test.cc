@@ -33,9 +33,9 @@ Fixture MakeFixture(const std::string& name, const SampleOptions& options = {}) 
   return f;
 }
 
-model::Vec2 EndInActorFrame(const model::SceneInput& in, const scenes::Window& w, int actor) {
+model::Vec2 EndInActorFrame(const model::SceneInput& in, const input::Window& w, int actor) {
   const model::EncodedActor& a = in.actors[actor];
-  const scenes::GridState& g = w.tracks[a.track_index].steps.back();
+  const input::GridState& g = w.tracks[a.track_index].steps.back();
   const double c = std::cos(a.frame.heading), s = std::sin(a.frame.heading);
   const double dx = g.x - a.frame.x, dy = g.y - a.frame.y;
   return {c * dx + s * dy, -s * dx + c * dy};
@@ -85,17 +85,17 @@ TEST(LabelsTest, GoalTargetDecodesToTheGroundTruthEndAndHeading) {
     const model::Goal g = model::GoalOfNode(in, l.actor, l.positive, out);
     EXPECT_NEAR((g.position - l.future.back()).norm(), 0.0, 1e-5);
     const model::EncodedActor& a = in.actors[l.actor];
-    const scenes::WindowTrack& t = f.scene.window.tracks[a.track_index];
+    const input::WindowTrack& t = f.scene.window.tracks[a.track_index];
     const double gt = GroundTruthFinalHeading(f.scene.window, t, 30, a.frame.heading);
     EXPECT_NEAR(model::HeadingDifference(g.heading + a.frame.heading, gt), 0.0, 1e-5) << t.id;
   }
 }
 
 TEST(LabelsTest, FinalHeadingPrefersTheRecordedOneThenTheLastDisplacement) {
-  scenes::Window w;
+  input::Window w;
   w.past_steps = 2;
   w.future_steps = 3;
-  scenes::WindowTrack t;
+  input::WindowTrack t;
   t.steps.resize(5);
   for (int i = 0; i < 5; ++i) t.steps[i] = {true, 0.0, 0.5 * i, std::nullopt, std::nullopt, std::nullopt};
   EXPECT_NEAR(GroundTruthFinalHeading(w, t, 3, 0.3), M_PI / 2, 1e-12);  // Moving +y.
@@ -107,7 +107,7 @@ TEST(LabelsTest, FinalHeadingPrefersTheRecordedOneThenTheLastDisplacement) {
 
 TEST(LabelsTest, ActorsWithoutAFullFutureOrFarFromTheirRoiAreNotLabelled) {
   Fixture f = MakeFixture("labels_unlabelled");
-  scenes::Window w = f.scene.window;
+  input::Window w = f.scene.window;
   const int32_t east = f.sample.input.actors[0].track_index;
   w.tracks[east].steps[25].valid = false;
   auto missing = MakeActorLabel(f.sample.input, w, 0, {});
@@ -244,8 +244,8 @@ TEST(SampleCacheTest, ShardsAreCheckedAgainstTheirKey) {
 
 TEST(SampleTest, InputsDoNotDependOnTheFuture) {
   Fixture f = MakeFixture("sample_no_future");
-  scenes::Window changed = f.scene.window;
-  for (scenes::WindowTrack& t : changed.tracks) {
+  input::Window changed = f.scene.window;
+  for (input::WindowTrack& t : changed.tracks) {
     for (int k = changed.past_steps; k < changed.past_steps + changed.future_steps; ++k) {
       t.steps[k].x += 13.0 * k;
       t.steps[k].y -= 7.0;

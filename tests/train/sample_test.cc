@@ -12,13 +12,13 @@ namespace lanercnn::train {
 namespace {
 
 // A window of `tracks` fully observed tracks (20 past + 30 future steps).
-scenes::Window ManyTracks(int tracks) {
-  scenes::Window w;
+input::Window ManyTracks(int tracks) {
+  input::Window w;
   w.id = "rec@42";
   w.past_steps = 20;
   w.future_steps = 30;
   for (int t = 0; t < tracks; ++t) {
-    scenes::WindowTrack track;
+    input::WindowTrack track;
     track.id = "actor-" + std::to_string(t);
     for (int i = 0; i < 50; ++i) track.steps.push_back({true, 1.0 * i, 2.0 * t, 0.0, {}, {}});
     w.tracks.push_back(track);
@@ -27,18 +27,18 @@ scenes::Window ManyTracks(int tracks) {
   return w;
 }
 
-int ObservedPast(const scenes::Window& w, const scenes::WindowTrack& t) {
+int ObservedPast(const input::Window& w, const input::WindowTrack& t) {
   int n = 0;
   for (int i = 0; i < w.past_steps; ++i) n += t.steps[i].valid ? 1 : 0;
   return n;
 }
 
 TEST(TruncateHistoriesTest, KeepsTheLastStepsOfTheDrawnShareOfTracks) {
-  const scenes::Window w = ManyTracks(2000);
+  const input::Window w = ManyTracks(2000);
   SampleOptions options;
   options.truncation.probability = 0.4;
   options.truncation.min_steps = 2;
-  const scenes::Window t = TruncateHistories(w, options);
+  const input::Window t = TruncateHistories(w, options);
   ASSERT_EQ(t.tracks.size(), w.tracks.size());
   int truncated = 0;
   std::map<int, int> lengths;
@@ -66,17 +66,17 @@ TEST(TruncateHistoriesTest, KeepsTheLastStepsOfTheDrawnShareOfTracks) {
 }
 
 TEST(TruncateHistoriesTest, DeterministicPerWindowAndOffByDefault) {
-  const scenes::Window w = ManyTracks(50);
-  const scenes::Window same = TruncateHistories(w, {});
+  const input::Window w = ManyTracks(50);
+  const input::Window same = TruncateHistories(w, {});
   for (size_t k = 0; k < w.tracks.size(); ++k) EXPECT_EQ(ObservedPast(same, same.tracks[k]), 20);
   SampleOptions options;
   options.truncation.probability = 1.0;
   options.truncation.min_steps = 5;
-  const scenes::Window a = TruncateHistories(w, options);
-  const scenes::Window b = TruncateHistories(w, options);
-  scenes::Window other_id = w;
+  const input::Window a = TruncateHistories(w, options);
+  const input::Window b = TruncateHistories(w, options);
+  input::Window other_id = w;
   other_id.id = "rec@43";
-  const scenes::Window c = TruncateHistories(other_id, options);
+  const input::Window c = TruncateHistories(other_id, options);
   int differ = 0;
   for (size_t k = 0; k < w.tracks.size(); ++k) {
     EXPECT_EQ(ObservedPast(a, a.tracks[k]), ObservedPast(b, b.tracks[k]));
@@ -89,12 +89,12 @@ TEST(TruncateHistoriesTest, DeterministicPerWindowAndOffByDefault) {
 
 TEST(TruncateHistoriesTest, SamplesEncodeTheTruncatedWindowAndHaveTheirOwnCacheKey) {
   auto scene = lanercnn::testing::FixtureScene("sample_truncated");
-  const scenes::Window w = lanercnn::testing::WithConstantVelocityFuture(scene.window);
+  const input::Window w = lanercnn::testing::WithConstantVelocityFuture(scene.window);
   SampleOptions options;
   options.truncation.probability = 1.0;
   auto sample = BuildSample(*scene.region, w, model::ModelConfig{}, options);
   ASSERT_TRUE(sample.ok()) << sample.status();
-  const scenes::Window truncated = TruncateHistories(w, options);
+  const input::Window truncated = TruncateHistories(w, options);
   for (size_t k = 0; k < w.tracks.size(); ++k) {
     EXPECT_EQ(ObservedPast(sample->window, sample->window.tracks[k]),
               ObservedPast(truncated, truncated.tracks[k]));

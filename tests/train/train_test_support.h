@@ -22,11 +22,11 @@ namespace lanercnn::testing {
 
 struct TestScene {
   std::unique_ptr<mapdb::MapStore> store;
-  scenes::Window window;
+  input::Window window;
   std::optional<mapdb::RegionGraph> region;
 };
 
-inline std::vector<int32_t> AllTracks(const scenes::Window& w) {
+inline std::vector<int32_t> AllTracks(const input::Window& w) {
   std::vector<int32_t> t(w.tracks.size());
   std::iota(t.begin(), t.end(), 0);
   return t;
@@ -47,8 +47,8 @@ inline TestScene FixtureScene(const std::string& name, const model::ModelConfig&
 // `w` with every track's future filled by continuing its last past
 // displacement (constant velocity), so every track is fully observed; the
 // fixture scene has no future of its own.
-inline scenes::Window WithConstantVelocityFuture(scenes::Window w) {
-  for (scenes::WindowTrack& t : w.tracks) {
+inline input::Window WithConstantVelocityFuture(input::Window w) {
+  for (input::WindowTrack& t : w.tracks) {
     const int p = w.past_steps - 1;
     double vx = 0, vy = 0;
     if (p > 0 && t.steps[p - 1].valid && t.steps[p].valid) {
@@ -56,7 +56,7 @@ inline scenes::Window WithConstantVelocityFuture(scenes::Window w) {
       vy = t.steps[p].y - t.steps[p - 1].y;
     }
     for (int k = 1; k <= w.future_steps; ++k) {
-      scenes::GridState& g = t.steps[p + k];
+      input::GridState& g = t.steps[p + k];
       g = t.steps[p];
       g.x += k * vx;
       g.y += k * vy;
@@ -70,7 +70,7 @@ inline scenes::Window WithConstantVelocityFuture(scenes::Window w) {
 inline train::TrainingSample FixtureSample(const std::string& name,
                                            const model::ModelConfig& config = {}) {
   auto scene = FixtureScene(name, config);
-  const scenes::Window w = WithConstantVelocityFuture(scene.window);
+  const input::Window w = WithConstantVelocityFuture(scene.window);
   auto s = train::BuildSample(*scene.region, w, config, {});
   EXPECT_TRUE(s.ok()) << s.status();
   return s.ok() ? *std::move(s) : train::TrainingSample{};
@@ -90,7 +90,7 @@ inline std::optional<TestScene> InteractionScene(const std::string& name, std::s
   auto read = scenes::LoadRecording(r);
   EXPECT_TRUE(read.ok()) << read.status();
   if (!read.ok()) return std::nullopt;
-  std::vector<scenes::Window> windows = scenes::MakeWindows(read->scene, {});
+  std::vector<input::Window> windows = scenes::MakeWindows(read->scene, {});
   if (windows.empty()) {
     *why = "no windows in " + r.recording_id;
     return std::nullopt;

@@ -164,6 +164,12 @@ TEST(TrainerTest, ValidatesOncePerStepUnderTheEpochItEnds) {
   ASSERT_EQ(val_lines.size(), 2u) << "one validation per step";
   EXPECT_THAT(val_lines[0], ::testing::HasSubstr(R"({"step": 3, "epoch": 0,)"));
   EXPECT_THAT(val_lines[1], ::testing::HasSubstr(R"({"step": 6, "epoch": 1,)"));
+  // The metrics are eval's, per source too: the six lanercnn-eval reports.
+  for (const char* key : {"minADE1", "minFDE1", "MR1", "minADE6", "minFDE6", "MR6",
+                          "brier_minFDE6", "interaction_MR6"}) {
+    EXPECT_THAT(val_lines[1], ::testing::HasSubstr(std::string("\"") + key + "\":")) << key;
+  }
+  EXPECT_THAT(val_lines[1], ::testing::HasSubstr(R"("sources":{"interaction":{)"));
   auto said = [&](const std::string& text) {
     return std::any_of(lines.begin(), lines.end(),
                        [&](const std::string& l) { return l.find(text) != std::string::npos; });

@@ -93,7 +93,7 @@ std::vector<std::vector<std::vector<model::Vec2>>> TwinTrajectories(
 }
 
 void ExpectParity(const model::NetworkWeights& weights, const model::SceneInput& in,
-                  const scenes::Window& window) {
+                  const input::Window& window) {
   ASSERT_GT(in.num_nodes(), 0);
   auto net = TorchNetwork::FromWeights(weights);
   ASSERT_TRUE(net.ok()) << net.status();

@@ -30,20 +30,20 @@ ShardResult PrepareRecording(const DatasetSpec& spec, mapdb::MapStore& store,
   const auto start = Clock::now();
   auto read = scenes::LoadRecording(recording);
   if (!read.ok()) return {read.status(), ""};
-  const std::vector<scenes::Window> windows = scenes::MakeWindows(read->scene, spec.windows);
+  const std::vector<input::Window> windows = scenes::MakeWindows(read->scene, spec.windows);
   std::vector<std::string> serialized;
   int64_t labels = 0, nodes = 0, failed = 0;
   if (!windows.empty()) {
     // One region for the whole recording: the union of its windows' regions.
     mapdb::Box2 box = SampleRegion(windows.front(), spec.samples, spec.model);
-    for (const scenes::Window& w : windows) {
+    for (const input::Window& w : windows) {
       const mapdb::Box2 b = SampleRegion(w, spec.samples, spec.model);
       box = {std::min(box.min_x, b.min_x), std::min(box.min_y, b.min_y),
              std::max(box.max_x, b.max_x), std::max(box.max_y, b.max_y)};
     }
     auto region = store.LoadRegion(recording.map_id, box);
     if (!region.ok()) return {region.status(), ""};
-    for (const scenes::Window& w : windows) {
+    for (const input::Window& w : windows) {
       auto sample = BuildSample(*region, w, spec.model, spec.samples);
       if (!sample.ok()) {
         ++failed;

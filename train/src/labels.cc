@@ -7,13 +7,13 @@
 
 namespace lanercnn::train {
 
-double GroundTruthFinalHeading(const scenes::Window& window, const scenes::WindowTrack& track,
+double GroundTruthFinalHeading(const input::Window& window, const input::WindowTrack& track,
                                int future_steps, double present_heading) {
   const int last = window.past_steps + future_steps - 1;
-  const scenes::GridState& end = track.steps[last];
+  const input::GridState& end = track.steps[last];
   if (end.heading.has_value() && std::isfinite(*end.heading)) return *end.heading;
   for (int i = last - 1; i >= window.past_steps - 1; --i) {
-    const scenes::GridState& s = track.steps[i];
+    const input::GridState& s = track.steps[i];
     if (!s.valid) continue;
     const double dx = end.x - s.x, dy = end.y - s.y;
     if (std::hypot(dx, dy) >= 0.1) return std::atan2(dy, dx);
@@ -22,13 +22,13 @@ double GroundTruthFinalHeading(const scenes::Window& window, const scenes::Windo
 }
 
 absl::StatusOr<ActorLabel> MakeActorLabel(const model::SceneInput& input,
-                                          const scenes::Window& window, int32_t actor,
+                                          const input::Window& window, int32_t actor,
                                           const LabelOptions& options) {
   if (actor < 0 || actor >= static_cast<int32_t>(input.actors.size())) {
     return absl::InvalidArgumentError(absl::StrFormat("actor %d out of range", actor));
   }
   const model::EncodedActor& a = input.actors[actor];
-  const scenes::WindowTrack& track = window.tracks[a.track_index];
+  const input::WindowTrack& track = window.tracks[a.track_index];
   const int t = input.config.future_steps;
   if (window.future_steps < t ||
       static_cast<int>(track.steps.size()) < window.past_steps + window.future_steps) {
@@ -38,7 +38,7 @@ absl::StatusOr<ActorLabel> MakeActorLabel(const model::SceneInput& input,
   ActorLabel label;
   label.actor = actor;
   for (int k = 0; k < t; ++k) {
-    const scenes::GridState& g = track.steps[window.past_steps + k];
+    const input::GridState& g = track.steps[window.past_steps + k];
     if (!g.valid) {
       return absl::FailedPreconditionError(
           absl::StrFormat("actor %s: future step %d not observed", track.id, k + 1));

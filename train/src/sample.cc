@@ -9,22 +9,22 @@
 namespace lanercnn::train {
 namespace {
 
-double PresentDistance(const scenes::Window& w, int32_t a, int32_t b) {
-  const scenes::GridState& p = w.present(w.tracks[a]);
-  const scenes::GridState& q = w.present(w.tracks[b]);
+double PresentDistance(const input::Window& w, int32_t a, int32_t b) {
+  const input::GridState& p = w.present(w.tracks[a]);
+  const input::GridState& q = w.present(w.tracks[b]);
   return std::hypot(p.x - q.x, p.y - q.y);
 }
 
 }  // namespace
 
-scenes::Window TruncateHistories(const scenes::Window& window, const SampleOptions& options) {
-  scenes::Window out = window;
+input::Window TruncateHistories(const input::Window& window, const SampleOptions& options) {
+  input::Window out = window;
   const HistoryTruncation& t = options.truncation;
   const int past = window.past_steps;
   const int min_steps = std::clamp(t.min_steps, 1, std::max(past - 1, 1));
   if (t.probability <= 0.0 || past <= min_steps) return out;
   const uint64_t basis = scenes::StableHash(window.id, scenes::StableHash("truncation", options.seed + 1));
-  for (scenes::WindowTrack& track : out.tracks) {
+  for (input::WindowTrack& track : out.tracks) {
     // FNV's high bits barely move between ids that differ in the last byte:
     // the draws come from a mixed copy.
     const uint64_t h = scenes::StableHash(track.id, basis);
@@ -32,12 +32,12 @@ scenes::Window TruncateHistories(const scenes::Window& window, const SampleOptio
     if (u >= t.probability) continue;
     const uint64_t h2 = MixSeeds(h, 2);
     const int keep = min_steps + static_cast<int>(h2 % static_cast<uint64_t>(past - min_steps));
-    for (int i = 0; i < past - keep; ++i) track.steps[i] = scenes::GridState{};
+    for (int i = 0; i < past - keep; ++i) track.steps[i] = input::GridState{};
   }
   return out;
 }
 
-ActorSelection SelectActors(const scenes::Window& window, const SampleOptions& options) {
+ActorSelection SelectActors(const input::Window& window, const SampleOptions& options) {
   ActorSelection out;
   std::vector<int32_t> targets(window.target_indices.begin(), window.target_indices.end());
   if (options.max_supervised_actors > 0 &&
@@ -62,18 +62,18 @@ ActorSelection SelectActors(const scenes::Window& window, const SampleOptions& o
   return out;
 }
 
-mapdb::Box2 SampleRegion(const scenes::Window& window, const SampleOptions& options,
+mapdb::Box2 SampleRegion(const input::Window& window, const SampleOptions& options,
                          const model::ModelConfig& config) {
-  const scenes::Window truncated = TruncateHistories(window, options);
+  const input::Window truncated = TruncateHistories(window, options);
   const ActorSelection s = SelectActors(truncated, options);
   return model::SceneRegion(truncated, s.context, config);
 }
 
 absl::StatusOr<TrainingSample> BuildSample(const mapdb::RegionGraph& region,
-                                           const scenes::Window& window,
+                                           const input::Window& window,
                                            const model::ModelConfig& config,
                                            const SampleOptions& options) {
-  const scenes::Window truncated = TruncateHistories(window, options);
+  const input::Window truncated = TruncateHistories(window, options);
   const ActorSelection selection = SelectActors(truncated, options);
   auto input = model::EncodeScene(region, truncated, selection.context, config);
   if (!input.ok()) return input.status();

@@ -144,7 +144,7 @@ model::PoolPairs GetPairs(Reader& r) {
   return p;
 }
 
-void PutWindow(Writer& w, const scenes::Window& win) {
+void PutWindow(Writer& w, const input::Window& win) {
   w.PutString(win.id);
   w.PutString(win.source);
   w.PutString(win.recording_id);
@@ -155,13 +155,13 @@ void PutWindow(Writer& w, const scenes::Window& win) {
   w.Put<int32_t>(win.future_steps);
   w.Put<double>(win.dt);
   w.Put<uint64_t>(win.tracks.size());
-  for (const scenes::WindowTrack& t : win.tracks) {
+  for (const input::WindowTrack& t : win.tracks) {
     w.PutString(t.id);
     w.Put<int32_t>(static_cast<int32_t>(t.type));
     w.PutOptional(t.length);
     w.PutOptional(t.width);
     w.Put<uint64_t>(t.steps.size());
-    for (const scenes::GridState& s : t.steps) {
+    for (const input::GridState& s : t.steps) {
       w.Put<uint8_t>(s.valid);
       w.Put<double>(s.x);
       w.Put<double>(s.y);
@@ -174,8 +174,8 @@ void PutWindow(Writer& w, const scenes::Window& win) {
   w.PutVector(targets);
 }
 
-scenes::Window GetWindow(Reader& r) {
-  scenes::Window win;
+input::Window GetWindow(Reader& r) {
+  input::Window win;
   win.id = r.GetString();
   win.source = r.GetString();
   win.recording_id = r.GetString();
@@ -187,14 +187,14 @@ scenes::Window GetWindow(Reader& r) {
   win.dt = r.Get<double>();
   const auto tracks = r.Get<uint64_t>();
   for (uint64_t i = 0; i < tracks && r.ok(); ++i) {
-    scenes::WindowTrack t;
+    input::WindowTrack t;
     t.id = r.GetString();
-    t.type = static_cast<scenes::ActorType>(r.Get<int32_t>());
+    t.type = static_cast<input::ActorType>(r.Get<int32_t>());
     t.length = r.GetOptional<double>();
     t.width = r.GetOptional<double>();
     const auto steps = r.Get<uint64_t>();
     for (uint64_t k = 0; k < steps && r.ok() && k < 100000; ++k) {
-      scenes::GridState s;
+      input::GridState s;
       s.valid = r.Get<uint8_t>() != 0;
       s.x = r.Get<double>();
       s.y = r.Get<double>();
@@ -388,7 +388,8 @@ uint64_t CacheKey(const model::ModelConfig& config, const scenes::WindowOptions&
       {"windows",
        {windows.past_steps, windows.future_steps, windows.dt, windows.stride_steps,
         static_cast<int>(windows.targets), windows.max_windows_per_track, windows.seed,
-        windows.grid_tolerance}},
+        windows.resample.on_step_tolerance, windows.resample.max_interpolation_gap,
+        windows.resample.max_extrapolation}},
       {"samples",
        {samples.max_supervised_actors, samples.context_radius_m, samples.seed,
         samples.labels.negative_radius_m, samples.labels.max_positive_distance_m}},

@@ -2,15 +2,38 @@
 
 #include <chrono>
 #include <cmath>
-#include <limits>
 
 #include "absl/strings/str_format.h"
+#include "lanercnn/eval/harness.h"
 #include "lanercnn/model/decode.h"
 #include "nlohmann/json.hpp"
 
 namespace lanercnn::train {
 
+namespace {
+
+nlohmann::json RowMetrics(const eval::MetricsRow& row) {
+  nlohmann::json out = {{"windows", row.windows}, {"targets", row.targets}};
+  for (const eval::MeanMetricsAtK& m : row.by_k) {
+    out[absl::StrFormat("minADE%d", m.k)] = m.min_ade;
+    out[absl::StrFormat("minFDE%d", m.k)] = m.min_fde;
+    out[absl::StrFormat("MR%d", m.k)] = m.miss_rate;
+  }
+  if (!row.by_k.empty()) {
+    const eval::MeanMetricsAtK& m = row.by_k.back();
+    out[absl::StrFormat("brier_minFDE%d", m.k)] = m.brier_min_fde;
+    out[absl::StrFormat("interaction_MR%d", m.k)] = m.interaction_miss_rate;
+  }
+  return out;
+}
+
+}  // namespace
+
 std::string ValMetrics::ToJson() const {
+  nlohmann::json sources = nlohmann::json::object();
+  for (const eval::MetricsRow& row : rows) {
+    if (row.name != "all") sources[row.name] = RowMetrics(row);
+  }
   return nlohmann::json({{"windows", windows},
                          {"targets", targets},
                          {"fallback_targets", fallback_targets},
@@ -20,25 +43,36 @@ std::string ValMetrics::ToJson() const {
                          {"minADE6", min_ade6},
                          {"minFDE6", min_fde6},
                          {"MR6", mr6},
+                         {"brier_minFDE6", brier_min_fde6},
+                         {"interaction_MR6", interaction_mr6},
+                         {"sources", sources},
                          {"seconds", seconds}})
       .dump();
 }
 
 std::string ValMetrics::Summary() const {
-  return absl::StrFormat(
+  std::string out = absl::StrFormat(
       "%d windows, %d targets: K=1 minADE %.3f minFDE %.3f MR %.3f | K=6 minADE %.3f minFDE "
-      "%.3f MR %.3f (%.0f s)",
-      windows, targets, min_ade1, min_fde1, mr1, min_ade6, min_fde6, mr6, seconds);
+      "%.3f MR %.3f brier %.3f INTERACTION MR %.3f (%.0f s)",
+      windows, targets, min_ade1, min_fde1, mr1, min_ade6, min_fde6, mr6, brier_min_fde6,
+      interaction_mr6, seconds);
+  for (const eval::MetricsRow& row : rows) {
+    if (row.name == "all" || row.by_k.size() < 2) continue;
+    out += absl::StrFormat("; %s %d: minFDE1 %.3f minFDE6 %.3f", row.name, row.targets,
+                           row.by_k.front().min_fde, row.by_k.back().min_fde);
+  }
+  return out;
 }
 
 absl::StatusOr<ValMetrics> Validate(const model::NetworkWeights& weights, const SampleSet& val) {
   const auto start = std::chrono::steady_clock::now();
   ValMetrics m;
+  eval::MetricsAccumulator accumulator({1, 6});
   const int modes = 6;
   for (size_t i = 0; i < val.size(); ++i) {
     auto sample = val.Get(i);
     if (!sample.ok()) return sample.status();
-    const scenes::Window& w = sample->window;
+    const input::Window& w = sample->window;
     if (w.target_indices.empty()) continue;
     model::NetworkOutput out;
     if (!sample->input.actors.empty()) {
@@ -51,37 +85,35 @@ absl::StatusOr<ValMetrics> Validate(const model::NetworkWeights& weights, const 
     if (!decoded.ok()) return decoded.status();
     ++m.windows;
     for (size_t k = 0; k < targets.size(); ++k) {
-      const scenes::WindowTrack& track = w.tracks[targets[k]];
+      const input::WindowTrack& track = w.tracks[targets[k]];
       const model::ActorForecast& f = (*decoded)[k];
       if (!f.status.ok()) ++m.fallback_targets;
       ++m.targets;
-      for (int kk : {1, 6}) {
-        double best_fde = std::numeric_limits<double>::infinity(), best_ade = 0.0;
-        const size_t used = std::min<size_t>(kk, f.modes.size());
-        for (size_t mode = 0; mode < used; ++mode) {
-          const auto& pos = f.modes[mode].positions;
-          double ade = 0.0, fde = 0.0;
-          const int t = static_cast<int>(pos.size());
-          for (int s = 0; s < t; ++s) {
-            const scenes::GridState& g = track.steps[w.past_steps + s];
-            const double e = std::hypot(pos[s].x() - g.x, pos[s].y() - g.y);
-            ade += e;
-            if (s == t - 1) fde = e;
-          }
-          ade /= std::max(t, 1);
-          if (fde < best_fde) best_fde = fde, best_ade = ade;
-        }
-        if (kk == 1) {
-          m.min_ade1 += best_ade, m.min_fde1 += best_fde, m.mr1 += best_fde > 2.0;
-        } else {
-          m.min_ade6 += best_ade, m.min_fde6 += best_fde, m.mr6 += best_fde > 2.0;
-        }
+      eval::MultiModalPrediction prediction;
+      for (const auto& mode : f.modes) {
+        eval::Trajectory t;
+        t.reserve(mode.positions.size());
+        for (const auto& p : mode.positions) t.push_back({p.x(), p.y()});
+        prediction.modes.push_back(std::move(t));
+        prediction.probabilities.push_back(mode.probability);
       }
+      auto metrics = eval::ComputeTargetMetrics(prediction, eval::GroundTruth(w, track),
+                                                eval::GroundTruthFinalState(w, track));
+      if (!metrics.ok()) {
+        return absl::Status(metrics.status().code(),
+                            absl::StrFormat("window %s actor %s: %s", w.id, track.id,
+                                            metrics.status().message()));
+      }
+      if (auto s = accumulator.Add(w.source, w.id, *metrics); !s.ok()) return s;
     }
   }
-  if (m.targets > 0) {
-    const double n = static_cast<double>(m.targets);
-    m.min_ade1 /= n, m.min_fde1 /= n, m.mr1 /= n, m.min_ade6 /= n, m.min_fde6 /= n, m.mr6 /= n;
+  m.rows = accumulator.Rows();
+  const eval::MetricsRow& all = m.rows.back();
+  if (all.targets > 0) {
+    m.min_ade1 = all.by_k[0].min_ade, m.min_fde1 = all.by_k[0].min_fde, m.mr1 = all.by_k[0].miss_rate;
+    m.min_ade6 = all.by_k[1].min_ade, m.min_fde6 = all.by_k[1].min_fde, m.mr6 = all.by_k[1].miss_rate;
+    m.brier_min_fde6 = all.by_k[1].brier_min_fde;
+    m.interaction_mr6 = all.by_k[1].interaction_miss_rate;
   }
   m.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return m;

@@ -122,15 +122,16 @@ class Client:
 
     # ---- Forecaster ---------------------------------------------------
     def predict(self, scene: SceneLike, *, num_modes: Optional[int] = None,
-                targets: Optional[Sequence[str]] = None,
+                targets: Optional[Sequence[str]] = None, map_version: Optional[int] = None,
                 timeout: Optional[float] = None) -> Prediction:
         """Forecasts one scene (Forecaster.Predict).
 
         ``scene`` is a :class:`~lanercnn_client.scene.Scene`, a scene-JSON dict
         or a ``PredictRequest``; ``num_modes`` and ``targets`` override the
-        scene's. Raises :class:`LanercnnError` on any non-OK status.
+        scene's; ``map_version`` pins a held version of the scene's map (see
+        :meth:`Maps.versions`). Raises :class:`LanercnnError` on any non-OK status.
         """
-        request = self._prepare(scene, num_modes, targets)
+        request = self._prepare(scene, num_modes, targets, map_version)
         return Prediction.from_proto(self._unary(self._forecaster.Predict, request, timeout))
 
     def predict_stream(self, ticks: Iterable[SceneLike], *, num_modes: Optional[int] = None,
@@ -179,12 +180,14 @@ class Client:
 
     @staticmethod
     def _prepare(scene: SceneLike, num_modes: Optional[int],
-                 targets: Optional[Sequence[str]]) -> Any:
+                 targets: Optional[Sequence[str]], map_version: Optional[int] = None) -> Any:
         request = to_request(scene)
-        if num_modes is not None or targets is not None:
+        if num_modes is not None or targets is not None or map_version is not None:
             request = type(request).FromString(request.SerializeToString())  # do not edit the caller's
             if num_modes is not None:
                 request.num_modes = num_modes
+            if map_version is not None:
+                request.map_version = map_version
             if targets is not None:
                 del request.target_actor_ids[:]
                 request.target_actor_ids.extend(targets)
@@ -222,8 +225,16 @@ class Client:
 
 
 class Maps:
-    """MapService: ``client.maps.ingest(...)``, ``.list()``, ``.get()``, ``.delete()``,
-    ``.query_lanes()``."""
+    """MapService: ``client.maps.ingest(...)``, ``.list()``, ``.versions()``, ``.get()``,
+    ``.delete()``, ``.query_lanes()``.
+
+    The server holds the newest few versions of each map id side by side (its
+    ``keep_map_versions``, ``server_status().keep_map_versions``); reads take
+    an optional ``version`` / ``map_version`` and default to the latest. A
+    version that is no longer held raises :class:`LanercnnError` with
+    ``reason == "ERROR_REASON_MAP_VERSION_UNAVAILABLE"`` and
+    ``metadata["held_versions"]`` (e.g. ``"7,6,5"``).
+    """
 
     def __init__(self, client: Client) -> None:
         self._client = client
@@ -267,29 +278,47 @@ class Maps:
                                        write=True)
         return IngestResult.from_proto(response)
 
-    def list(self, timeout: Optional[float] = None) -> builtins.list[MapInfo]:
-        """Every stored map (ListMaps, following page tokens), ordered by map id."""
-        maps: builtins.list[MapInfo] = []
-        token = ""
+    def _pages(self, method: Callable[..., Any], request: Any, items: str,
+               timeout: Optional[float]) -> builtins.list[MapInfo]:
+        """Every MapInfo of a paged list call, following page tokens."""
+        out: builtins.list[MapInfo] = []
         while True:
-            page = self._client._unary(self._client._map_service.ListMaps,
-                                       pb.ListMapsRequest(page_token=token), timeout)
-            maps.extend(MapInfo.from_proto(m) for m in page.maps)
-            token = page.next_page_token
-            if not token:
-                return maps
+            page = self._client._unary(method, request, timeout)
+            out.extend(MapInfo.from_proto(m) for m in getattr(page, items))
+            if not page.next_page_token:
+                return out
+            request.page_token = page.next_page_token
 
-    def get(self, map_id: str, timeout: Optional[float] = None) -> MapInfo:
-        """One map's metadata (GetMap)."""
-        return MapInfo.from_proto(self._client._unary(self._client._map_service.GetMap,
-                                                      pb.GetMapRequest(map_id=map_id), timeout))
+    def list(self, timeout: Optional[float] = None) -> builtins.list[MapInfo]:
+        """Every stored map (ListMaps, following page tokens), ordered by map id: the
+        latest version of each."""
+        return self._pages(self._client._map_service.ListMaps, pb.ListMapsRequest(), "maps",
+                           timeout)
+
+    def versions(self, map_id: str, timeout: Optional[float] = None) -> builtins.list[MapInfo]:
+        """Every held version of ``map_id``, newest first (ListMapVersions, following
+        page tokens). Raises NOT_FOUND when the id has none."""
+        return self._pages(self._client._map_service.ListMapVersions,
+                           pb.ListMapVersionsRequest(map_id=map_id), "versions", timeout)
+
+    def get(self, map_id: str, version: Optional[int] = None,
+            timeout: Optional[float] = None) -> MapInfo:
+        """One map version's metadata (GetMap); ``version`` None: the latest."""
+        request = pb.GetMapRequest(map_id=map_id)
+        if version is not None:
+            request.version = version
+        return MapInfo.from_proto(self._client._unary(self._client._map_service.GetMap, request,
+                                                      timeout))
 
     def delete(self, map_id: str, expected_version: Optional[int] = None,
-               timeout: Optional[float] = None) -> int:
-        """Deletes a map (DeleteMap); returns the deleted version. Needs the token."""
+               version: Optional[int] = None, timeout: Optional[float] = None) -> int:
+        """Deletes a map (DeleteMap): every held version, or only ``version``; returns
+        the newest version deleted. Needs the token."""
         request = pb.DeleteMapRequest(map_id=map_id)
         if expected_version is not None:
             request.expected_version = expected_version
+        if version is not None:
+            request.version = version
         response = self._client._unary(self._client._map_service.DeleteMap, request, timeout, write=True)
         return int(response.deleted_version)
 

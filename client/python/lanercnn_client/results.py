@@ -220,13 +220,16 @@ class IngestResult:
     sha256: str
     map: MapInfo
     raw: Any = field(repr=False)
+    #: Older versions of this map id the ingest pruned (beyond the server's
+    #: keep_map_versions), newest first.
+    pruned_versions: list[int] = field(default_factory=list)
 
     @classmethod
     def from_proto(cls, r: Any) -> "IngestResult":
         return cls(r.map_id, r.version, r.previous_version,
                    _enum_suffix(pb.MapFormat, r.format, "MAP_FORMAT_"), r.lane_count, r.segment_count,
                    r.relation_count, r.warning_count, list(r.warnings), r.uploaded_bytes, r.sha256,
-                   MapInfo.from_proto(r.map), r)
+                   MapInfo.from_proto(r.map), r, [int(v) for v in r.pruned_versions])
 
 
 @dataclass(frozen=True)

@@ -90,3 +90,48 @@ def test_unreachable_server_raises_unavailable(tmp_path: Path) -> None:
             c.health()
     assert raised.value.code == grpc.StatusCode.UNAVAILABLE
     assert raised.value.reason is None and raised.value.retryable
+
+
+def test_map_versions_are_listed_pinned_and_pruned(client: Client, writer: Client,
+                                                   demo_scene: dict) -> None:
+    keep = client.server_status().keep_map_versions
+    assert keep == 3
+    first = writer.maps.ingest(DEMO_MAP, map_id="py_versions")
+    origin = client.maps.get("py_versions").raw.frame
+    # v2: the same file with its local origin 30 m further north, so every lane lies
+    # 30 m south of where it was in v1, and car-east's lane is gone from under it.
+    second = writer.maps.ingest(DEMO_MAP, map_id="py_versions",
+                                origin=(origin.origin_lat + 30.0 / 111_200, origin.origin_lon))
+    assert second.version == first.version + 1 and second.pruned_versions == []
+    assert [m.version for m in client.maps.versions("py_versions")] == [second.version,
+                                                                        first.version]
+    assert client.maps.get("py_versions", version=first.version).version == first.version
+    assert client.maps.get("py_versions").bounds[1] < client.maps.get(
+        "py_versions", version=first.version).bounds[1]
+
+    demo_scene["map_id"] = "py_versions"
+    on_v1 = client.predict(demo_scene, map_version=first.version)
+    assert on_v1.map_version == first.version and "car-east" in on_v1.forecasts
+    on_v2 = client.predict(demo_scene, map_version=second.version)
+    assert on_v2.map_version == second.version and "car-east" not in on_v2.forecasts
+    assert {s.actor_id: s.reason for s in on_v2.skipped}["car-east"] == "OFF_MAP"
+    assert client.predict(demo_scene).map_version == second.version
+
+    # Ingests up to pruning: the oldest version goes, and a request pinned to it fails.
+    third = writer.maps.ingest(DEMO_MAP, map_id="py_versions")
+    fourth = writer.maps.ingest(DEMO_MAP, map_id="py_versions")
+    assert third.pruned_versions == [] and fourth.pruned_versions == [first.version]
+    with pytest.raises(LanercnnError) as raised:
+        client.predict(demo_scene, map_version=first.version)
+    assert raised.value.code == grpc.StatusCode.FAILED_PRECONDITION
+    assert raised.value.reason == "ERROR_REASON_MAP_VERSION_UNAVAILABLE"
+    held = [fourth.version, third.version, second.version]
+    assert raised.value.metadata["held_versions"] == ",".join(str(v) for v in held)
+    assert client.predict(demo_scene, map_version=second.version).map_version == second.version
+
+    assert writer.maps.delete("py_versions", version=second.version) == second.version
+    assert [m.version for m in client.maps.versions("py_versions")] == held[:2]
+    assert writer.maps.delete("py_versions") == fourth.version
+    with pytest.raises(LanercnnError) as raised:
+        client.maps.versions("py_versions")
+    assert raised.value.code == grpc.StatusCode.NOT_FOUND

@@ -62,6 +62,9 @@ struct RpcError {
   bool ok() const { return code == grpc::StatusCode::OK; }
   // ErrorInfo.reason ("ERROR_REASON_MAP_NOT_FOUND"), empty when absent.
   std::string reason() const;
+  // ErrorInfo.metadata value of `key` ("held_versions" of a
+  // MAP_VERSION_UNAVAILABLE), empty when absent.
+  std::string metadata(const std::string& key) const;
   std::vector<google::rpc::BadRequest::FieldViolation> field_violations() const;
   std::optional<google::rpc::QuotaFailure> quota_failure() const;
   std::optional<double> retry_delay_seconds() const;
@@ -111,9 +114,19 @@ class Client {
   Result<v1::ListMapsResponse> ListMaps(int page_size = 0, const std::string& page_token = "");
   // Every map, following page tokens.
   Result<std::vector<v1::MapInfo>> ListAllMaps();
-  Result<v1::MapInfo> GetMap(const std::string& map_id);
+  // `version` unset: the latest.
+  Result<v1::MapInfo> GetMap(const std::string& map_id,
+                             std::optional<int64_t> version = std::nullopt);
+  // One page of the held versions of `map_id`, newest first.
+  Result<v1::ListMapVersionsResponse> ListMapVersions(const std::string& map_id,
+                                                      int page_size = 0,
+                                                      const std::string& page_token = "");
+  // Every held version, newest first, following page tokens.
+  Result<std::vector<v1::MapInfo>> ListAllMapVersions(const std::string& map_id);
+  // `version` unset: every held version; set: only that one.
   Result<v1::DeleteMapResponse> DeleteMap(const std::string& map_id,
-                                          std::optional<int64_t> expected_version = std::nullopt);
+                                          std::optional<int64_t> expected_version = std::nullopt,
+                                          std::optional<int64_t> version = std::nullopt);
   Result<v1::QueryLanesResponse> QueryLanes(const v1::QueryLanesRequest& request);
   // Every lane of a query, following page tokens.
   Result<std::vector<v1::Lane>> QueryAllLanes(v1::QueryLanesRequest request);

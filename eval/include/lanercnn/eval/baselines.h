@@ -25,9 +25,9 @@
 #include "absl/status/statusor.h"
 #include "lanercnn/eval/prediction.h"
 #include "lanercnn/eval/predictor.h"
+#include "lanercnn/input/window.h"
 #include "lanercnn/mapdb/lane_graph.h"
 #include "lanercnn/model/kinematics.h"
-#include "lanercnn/scenes/windows.h"
 
 namespace lanercnn::eval {
 
@@ -47,7 +47,7 @@ class ConstantVelocityPredictor : public Predictor {
   std::string name() const override { return "constant_velocity"; }
   bool uses_map() const override { return false; }
   absl::StatusOr<std::vector<MultiModalPrediction>> Predict(
-      const scenes::Window& window, const PredictionContext& context) override;
+      const input::Window& window, const PredictionContext& context) override;
 
  private:
   MotionEstimateOptions options_;
@@ -65,7 +65,7 @@ class CtrvPredictor : public Predictor {
   std::string name() const override { return "ctrv"; }
   bool uses_map() const override { return false; }
   absl::StatusOr<std::vector<MultiModalPrediction>> Predict(
-      const scenes::Window& window, const PredictionContext& context) override;
+      const input::Window& window, const PredictionContext& context) override;
 
  private:
   MotionEstimateOptions options_;
@@ -126,7 +126,7 @@ class LaneFollowingPredictor : public Predictor {
   explicit LaneFollowingPredictor(LaneFollowingOptions options = {}) : options_(options) {}
   std::string name() const override { return "lane_following"; }
   absl::StatusOr<std::vector<MultiModalPrediction>> Predict(
-      const scenes::Window& window, const PredictionContext& context) override;
+      const input::Window& window, const PredictionContext& context) override;
 
   const LaneFollowingOptions& options() const { return options_; }
 

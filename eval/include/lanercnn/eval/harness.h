@@ -55,7 +55,7 @@ struct EvaluationOptions {
   std::ostream* predictions_out = nullptr;  // JSON lines, one per target.
   std::function<void(const EvaluationProgress&)> progress;
   // Called for every evaluated window with its predictions (e.g. to render).
-  std::function<void(const scenes::Window&, const std::vector<MultiModalPrediction>&)> on_window;
+  std::function<void(const input::Window&, const std::vector<MultiModalPrediction>&)> on_window;
 };
 
 struct EvaluationResult {
@@ -69,7 +69,7 @@ struct EvaluationResult {
   // The same targets by the manoeuvre of their ground truth (manoeuvre.h;
   // rows named by ManoeuvreName; its "all" row equals `metrics`' "all" row).
   MetricsAccumulator by_manoeuvre;
-  // The same targets by actor type (rows named by scenes::ActorTypeName).
+  // The same targets by actor type (rows named by input::ActorTypeName).
   MetricsAccumulator by_actor_type;
 };
 
@@ -77,12 +77,12 @@ absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const Evaluation
 
 // One predictions line (docs/evaluation.md): window, source, actor, modes
 // (K x T x [x, y], best first), probs (K), gt (T x [x, y]).
-std::string PredictionJsonLine(const scenes::Window& window, const scenes::WindowTrack& target,
+std::string PredictionJsonLine(const input::Window& window, const input::WindowTrack& target,
                                const MultiModalPrediction& prediction);
 
 // The ground-truth future of `target` and its final heading/speed.
-Trajectory GroundTruth(const scenes::Window& window, const scenes::WindowTrack& target);
-FinalState GroundTruthFinalState(const scenes::Window& window, const scenes::WindowTrack& target);
+Trajectory GroundTruth(const input::Window& window, const input::WindowTrack& target);
+FinalState GroundTruthFinalState(const input::Window& window, const input::WindowTrack& target);
 
 }  // namespace lanercnn::eval
 

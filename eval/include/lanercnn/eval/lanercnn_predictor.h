@@ -31,7 +31,7 @@ class LaneRcnnPredictor : public Predictor {
   explicit LaneRcnnPredictor(model::Engine engine, std::string name = "lanercnn");
   std::string name() const override { return name_; }
   absl::StatusOr<std::vector<MultiModalPrediction>> Predict(
-      const scenes::Window& window, const PredictionContext& context) override;
+      const input::Window& window, const PredictionContext& context) override;
   const LaneRcnnStats& stats() const { return stats_; }
   const model::Engine& engine() const { return engine_; }
 

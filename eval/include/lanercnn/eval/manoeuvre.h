@@ -16,7 +16,7 @@
 #include <numbers>
 #include <string_view>
 
-#include "lanercnn/scenes/windows.h"
+#include "lanercnn/input/window.h"
 
 namespace lanercnn::eval {
 
@@ -33,7 +33,7 @@ struct ManoeuvreOptions {
 
 // `target` must be one of `window`'s tracks with every step valid (as
 // targets are).
-Manoeuvre ClassifyManoeuvre(const scenes::Window& window, const scenes::WindowTrack& target,
+Manoeuvre ClassifyManoeuvre(const input::Window& window, const input::WindowTrack& target,
                             const ManoeuvreOptions& options = {});
 
 }  // namespace lanercnn::eval

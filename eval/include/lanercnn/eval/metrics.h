@@ -105,6 +105,10 @@ struct MetricsAtK {
   double best_probability = 0.0;   // best_mode's normalised probability.
   double brier_min_fde = 0.0;      // min_fde + (1 - best_probability)^2.
   bool interaction_miss = false;   // All modes_used modes miss (INTERACTION rule).
+  // An INTERACTION miss with some used mode within the lateral threshold: the
+  // right path at the wrong distance along it. The other misses are lateral
+  // (no mode on the path).
+  bool interaction_longitudinal_miss = false;
   bool fewer_modes_than_k = false; // modes_used < k.
 };
 
@@ -136,6 +140,10 @@ struct MeanMetricsAtK {
   double miss_rate = 0.0;              // Mean of miss (0/1).
   double brier_min_fde = 0.0;
   double interaction_miss_rate = 0.0;  // Mean of interaction_miss (0/1).
+  // Means of interaction_longitudinal_miss and of the rest of the misses;
+  // they sum to interaction_miss_rate.
+  double interaction_longitudinal_miss_rate = 0.0;
+  double interaction_lateral_miss_rate = 0.0;
   size_t targets_with_fewer_modes = 0; // Count, not a mean.
 };
 
@@ -172,6 +180,13 @@ class MetricsAccumulator {
   // modes than a K, one note line per such K follows the table.
   std::string ToMarkdown(std::string_view row_label = "source") const;
 
+  // The INTERACTION misses at the largest K split into lateral (no mode on
+  // the path) and longitudinal (a mode on the path, none at the right
+  // distance), as rates over all targets and as the longitudinal share:
+  //   <row_label> | targets | INTERACTION MR<K> | lateral | longitudinal |
+  //   longitudinal share
+  std::string MissSplitMarkdown(std::string_view row_label = "source") const;
+
   // The same rows as JSON (2-space indent), doubles at full round-trip
   // precision; see docs/evaluation.md for the schema.
   std::string ToJson() const;
@@ -184,7 +199,7 @@ class MetricsAccumulator {
     double Value() const { return sum + compensation; }
   };
   struct KSums {
-    Sum min_ade, min_fde, miss, brier_min_fde, interaction_miss;
+    Sum min_ade, min_fde, miss, brier_min_fde, interaction_miss, interaction_longitudinal_miss;
     size_t fewer_modes = 0;
   };
   struct Group {

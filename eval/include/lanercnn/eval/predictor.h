@@ -18,14 +18,14 @@
 
 #include "absl/status/statusor.h"
 #include "lanercnn/eval/prediction.h"
-#include "lanercnn/mapdb/map_store.h"
-#include "lanercnn/scenes/windows.h"
+#include "lanercnn/input/window.h"
+#include "lanercnn/mapdb/region_source.h"
 
 namespace lanercnn::eval {
 
 struct PredictionContext {
-  // The store holding the window's map; null for map-free predictors.
-  mapdb::MapStore* store = nullptr;
+  // Where the window's map regions come from; null for map-free predictors.
+  mapdb::RegionSource* regions = nullptr;
   int num_modes = 6;
 };
 
@@ -33,16 +33,16 @@ class Predictor {
  public:
   virtual ~Predictor() = default;
   virtual std::string name() const = 0;
-  // Whether Predict reads context.store; the harness fills the store with
+  // Whether Predict reads context.regions; the harness fills its store with
   // the windows' maps only for predictors that do.
   virtual bool uses_map() const { return true; }
   virtual absl::StatusOr<std::vector<MultiModalPrediction>> Predict(
-      const scenes::Window& window, const PredictionContext& context) = 0;
+      const input::Window& window, const PredictionContext& context) = 0;
 };
 
 // A copy of `window` whose future steps carry no information (positions
 // zeroed, valid = false): what a predictor is allowed to see.
-scenes::Window PastOnly(const scenes::Window& window);
+input::Window PastOnly(const input::Window& window);
 
 }  // namespace lanercnn::eval
 

@@ -35,9 +35,9 @@
 #include <vector>
 
 #include "lanercnn/eval/prediction.h"
+#include "lanercnn/input/window.h"
 #include "lanercnn/mapdb/lane_graph.h"
 #include "lanercnn/mapdb/region_graph.h"
-#include "lanercnn/scenes/windows.h"
 
 namespace lanercnn::eval {
 
@@ -74,7 +74,7 @@ struct RenderView {
 };
 
 // The view RenderWindowSvg uses for these inputs.
-RenderView ComputeRenderView(const scenes::Window& window,
+RenderView ComputeRenderView(const input::Window& window,
                              const std::vector<MultiModalPrediction>& predictions,
                              const RenderOptions& options);
 
@@ -85,7 +85,7 @@ RenderView ComputeRenderView(const scenes::Window& window,
 // three modes' probabilities normalised over the target's modes. The ground
 // truth and the modes start at the target's present position so that they
 // join its history.
-std::string RenderWindowSvg(const scenes::Window& window, const mapdb::RegionGraph* lanes_or_null,
+std::string RenderWindowSvg(const input::Window& window, const mapdb::RegionGraph* lanes_or_null,
                             const mapdb::LaneGraph* full_lanes_or_null,
                             const std::vector<MultiModalPrediction>& predictions,
                             const RenderOptions& options);

@@ -6,11 +6,27 @@
 // segment boxes. The R*Tree is three-dimensional: (map key, x, y), so a box
 // query touches only one map's entries however many maps share the file.
 //
+// Versions: each ingest of a map id stores a new version (1, 2, ...; versions
+// of one id strictly increase over the store's life, even across DeleteMap),
+// and the store holds the newest `keep_versions` versions of each id side by
+// side (Options::keep_versions, default 3; 1 keeps only the latest). Every
+// read takes an optional version; unset reads the latest held version.
+//
 // Promises:
-//  - Ingest is one transaction. A failed ingest leaves the store exactly as it
-//    was; re-ingesting an id replaces the map atomically and bumps its
-//    version. Readers see the old map or the new one, never a mix (WAL mode,
-//    and every read runs inside one read transaction).
+//  - Ingest is one transaction: it writes the new version and prunes the
+//    versions beyond keep_versions (the oldest first). A failed ingest leaves
+//    the store exactly as it was, every version included.
+//  - Every read (GetMap, LoadLaneGraph, QuerySegments, LoadRegion) runs inside
+//    one read transaction (WAL), so it sees one snapshot: a version that a
+//    concurrent ingest prunes is either read whole or not found, never half
+//    read. A read that has started finishes on its snapshot. What a caller
+//    holds in memory (a RegionGraph, a LaneGraph) is never touched by a
+//    prune; a caller that reads a version in several calls (first GetMap,
+//    then LoadRegion) must expect NotFound from a later call once the version
+//    is pruned in between, and pins the version it resolved so that it never
+//    mixes two versions.
+//  - A missing version is NotFound: "no map with id 'x'" when the id has no
+//    version at all, "map 'x' has no version 3 (it holds 7, 6, 5)" otherwise.
 //  - Only prepared statements with bound parameters touch the database; no
 //    caller-supplied text ever becomes SQL.
 //  - Thread-safe: each call borrows one of a pool of connections.
@@ -22,6 +38,7 @@
 #include <memory>
 #include <condition_variable>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -36,7 +53,13 @@ struct sqlite3;
 
 namespace lanercnn::mapdb {
 
-inline constexpr int kSchemaVersion = 1;
+// Version 2 holds several versions per map id (maps is unique on
+// (map_id, version)); a version-1 store (one version per id) is migrated in
+// place when it is opened writable, and read as it is when opened read-only.
+inline constexpr int kSchemaVersion = 2;
+
+// The number of versions of each map id a store keeps unless told otherwise.
+inline constexpr int kDefaultKeepVersions = 3;
 
 struct MapInfo {
   std::string map_id;
@@ -62,6 +85,9 @@ struct IngestRequest {
   std::string source_sha256;
   double parse_seconds = 0.0;  // Added to the stored ingest time.
   SegmentationOptions segmentation;
+  // Versions of this map id to hold after the ingest, the new one included;
+  // 0: the store's Options::keep_versions.
+  int keep_versions = 0;
 };
 
 // A stored segment returned by QuerySegments.
@@ -86,6 +112,7 @@ struct IntegrityReport {
 
 // Problems and statistics of one stored map (`lanercnn-map validate`).
 struct ValidationReport {
+  int64_t map_version = 0;  // The version checked.
   std::vector<std::string> errors;
   std::vector<std::string> warnings;
   int64_t connected_components = 0;  // Weakly connected, over all lane relations.
@@ -100,7 +127,15 @@ class MapStore {
     bool read_only = false;
     bool create_if_missing = true;
     int max_connections = 8;
+    // Versions of each map id that Ingest keeps (>= 1); older ones are pruned
+    // in the ingest's transaction.
+    int keep_versions = kDefaultKeepVersions;
   };
+  // A writable open of a version-1 store migrates it in place to version 2,
+  // in one transaction (its maps keep their versions); a read-only open reads
+  // a version-1 store as it is. A store of a newer schema is refused, naming
+  // the path and both versions.
+  //
   // A read-only open through a symbolic link (the `current` link of
   // lanercnn-map publish) treats the store as a published snapshot: all
   // max_connections connections are opened at once on the release the link
@@ -114,25 +149,43 @@ class MapStore {
   ~MapStore();
 
   using ProgressFn = std::function<void(std::string_view stage, double fraction)>;
-  // Stores `graph` under request.map_id, replacing any map with that id.
+  // Stores `graph` as the next version of request.map_id, then prunes the
+  // versions beyond keep_versions (request's, else the store's), all in one
+  // transaction. `pruned_versions`, when given, receives the versions pruned
+  // (newest first).
   absl::StatusOr<MapInfo> Ingest(const IngestRequest& request, const LaneGraph& graph,
-                                 const ProgressFn& progress = nullptr);
+                                 const ProgressFn& progress = nullptr,
+                                 std::vector<int64_t>* pruned_versions = nullptr);
+  // The latest held version of each map id, ordered by id.
   absl::StatusOr<std::vector<MapInfo>> ListMaps();
-  absl::StatusOr<MapInfo> GetMap(std::string_view map_id);
-  // NotFound when there is no such map.
+  // Every held version of `map_id`, newest first; NotFound when it has none.
+  absl::StatusOr<std::vector<MapInfo>> ListMapVersions(std::string_view map_id);
+  // `version` unset: the latest. See the header comment for NotFound.
+  absl::StatusOr<MapInfo> GetMap(std::string_view map_id,
+                                 std::optional<int64_t> version = std::nullopt);
+  // Deletes every version of `map_id`; NotFound when it has none.
   absl::Status DeleteMap(std::string_view map_id);
+  // Deletes one held version (the latest becomes the newest remaining one);
+  // NotFound when it is not held.
+  absl::Status DeleteMapVersion(std::string_view map_id, int64_t version);
 
   // The lanes and relations of a stored map, as the importer produced them.
-  absl::StatusOr<LaneGraph> LoadLaneGraph(std::string_view map_id);
+  absl::StatusOr<LaneGraph> LoadLaneGraph(std::string_view map_id,
+                                          std::optional<int64_t> version = std::nullopt);
   // Segments whose box intersects `box`, refined exactly.
-  absl::StatusOr<std::vector<StoredSegment>> QuerySegments(std::string_view map_id,
-                                                           const Box2& box);
-  // The in-memory lane graph of `box` (see region_graph.h).
+  absl::StatusOr<std::vector<StoredSegment>> QuerySegments(
+      std::string_view map_id, const Box2& box, std::optional<int64_t> version = std::nullopt);
+  // The in-memory lane graph of `box` (see region_graph.h); its map_version()
+  // is the version read.
   absl::StatusOr<RegionGraph> LoadRegion(std::string_view map_id, const Box2& box,
-                                         const RegionOptions& options = {});
+                                         const RegionOptions& options = {},
+                                         std::optional<int64_t> version = std::nullopt);
 
-  absl::StatusOr<ValidationReport> ValidateMap(std::string_view map_id);
-  // SQLite integrity and foreign-key checks plus our own cross-table checks.
+  absl::StatusOr<ValidationReport> ValidateMap(std::string_view map_id,
+                                               std::optional<int64_t> version = std::nullopt);
+  // SQLite integrity and foreign-key checks plus our own cross-table checks
+  // (counts, spatial index, and every held version within its id's last
+  // issued version).
   absl::StatusOr<IntegrityReport> CheckIntegrity();
 
   const std::string& path() const { return path_; }
@@ -150,6 +203,8 @@ class MapStore {
   class Lease;
   MapStore(std::string path, Options options);
   absl::StatusOr<Lease> Borrow();
+  // FailedPrecondition naming the path when the store is open read-only.
+  absl::Status RefuseReadOnly() const;
   void Return(std::unique_ptr<Connection> c);
 
   std::string path_;

@@ -16,15 +16,19 @@
 //     per waypoint are applied in the proposal's Frenet frame
 //     (ApplyFrenetResiduals).
 //  4. Probabilities: sigmoid(logit) of each selected goal, normalised over
-//     the actor's modes.
+//     the actor's modes (they sum to 1).
+//  5. Headings: each waypoint's direction of travel (WaypointHeadings), so
+//     every consumer reports the same headings.
 // Everything is computed in the actor frame and mapped to the map frame last.
 #ifndef LANERCNN_MODEL_DECODE_H_
 #define LANERCNN_MODEL_DECODE_H_
 
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "lanercnn/input/window.h"
 #include "lanercnn/model/geometry.h"
 #include "lanercnn/model/network.h"
 #include "lanercnn/model/scene_input.h"
@@ -66,9 +70,16 @@ std::vector<PoolVector> WaypointVectors(const Rollout& rollout);
 PoolPairs BuildRefinePairs(const SceneInput& input, const std::vector<int>& actors,
                            const std::vector<std::vector<Proposal>>& proposals);
 
+// The heading of each point of `path`, a path that starts at `present`: the
+// direction from the previous point (the present for the first) once the
+// path moves more than 1 mm; before that the present's heading, else the
+// direction of the path's first such motion, else 0. In (-pi, pi].
+std::vector<double> WaypointHeadings(const input::GridState& present, std::span<const Vec2> path);
+
 struct ModeForecast {
   std::vector<Vec2> positions;  // future_steps points, map frame.
-  double probability = 0.0;
+  std::vector<double> headings; // One per position (WaypointHeadings), radians.
+  double probability = 0.0;     // The actor's modes' probabilities sum to 1.
   Vec2 goal;                    // Map frame, before refinement.
   int32_t goal_node = -1;       // Region node index; -1 for kinematic modes.
   ProposalRule rule = ProposalRule::kStationary;
@@ -88,7 +99,7 @@ struct ActorForecast {
 absl::StatusOr<std::vector<ActorForecast>> Decode(const NetworkWeights& weights,
                                                   const SceneInput& input,
                                                   const NetworkOutput& output,
-                                                  const scenes::Window& window,
+                                                  const input::Window& window,
                                                   std::span<const int32_t> tracks, int num_modes);
 
 }  // namespace lanercnn::model

@@ -19,16 +19,16 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "lanercnn/mapdb/map_store.h"
+#include "lanercnn/input/window.h"
 #include "lanercnn/mapdb/region_graph.h"
+#include "lanercnn/mapdb/region_source.h"
 #include "lanercnn/model/decode.h"
 #include "lanercnn/model/network.h"
-#include "lanercnn/scenes/windows.h"
 
 namespace lanercnn::model {
 
 struct StageTimings {
-  double region_ms = 0.0;    // Loading the region from the store (0 when given).
+  double region_ms = 0.0;    // Loading the region from its source (0 when given).
   double laneroi_ms = 0.0;   // LaneRoI construction.
   double features_ms = 0.0;  // Node features, stacking, pooling neighbourhoods.
   double network_ms = 0.0;   // Forward pass up to the heads.
@@ -60,12 +60,12 @@ class Engine {
   const NetworkWeights& weights() const { return weights_; }
 
   // On a region that covers SceneRegion(window, all tracks, config()).
-  absl::StatusOr<ScenePrediction> Predict(const scenes::Window& window,
+  absl::StatusOr<ScenePrediction> Predict(const input::Window& window,
                                           const mapdb::RegionGraph& region,
                                           std::span<const int32_t> targets,
                                           const PredictOptions& options = {}) const;
-  // Loads the region of window.map_id from `store` first.
-  absl::StatusOr<ScenePrediction> Predict(const scenes::Window& window, mapdb::MapStore& store,
+  // Loads the region of window.map_id from `regions` first.
+  absl::StatusOr<ScenePrediction> Predict(const input::Window& window, mapdb::RegionSource& regions,
                                           std::span<const int32_t> targets,
                                           const PredictOptions& options = {}) const;
 

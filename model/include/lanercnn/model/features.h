@@ -26,9 +26,9 @@
 #include <Eigen/Core>
 
 #include "absl/status/statusor.h"
+#include "lanercnn/input/window.h"
 #include "lanercnn/mapdb/region_graph.h"
 #include "lanercnn/model/laneroi.h"
-#include "lanercnn/scenes/windows.h"
 
 namespace lanercnn::model {
 
@@ -54,13 +54,13 @@ struct ActorFrame {
 // The actor frame of `track`: its present position, and its present heading
 // when recorded, else the direction of its last displacement of >= 0.1 m,
 // else 0. InvalidArgument when the present step is not valid.
-absl::StatusOr<ActorFrame> ActorFrameOf(const scenes::Window& window, const scenes::WindowTrack& track);
+absl::StatusOr<ActorFrame> ActorFrameOf(const input::Window& window, const input::WindowTrack& track);
 
 // Features of `roi`'s nodes for `track` (the window's past steps only), in
 // `frame` when given, else in ActorFrameOf(window, track).
 absl::StatusOr<Eigen::MatrixXf> NodeFeatures(const mapdb::RegionGraph& region, const LaneRoi& roi,
-                                             const scenes::Window& window,
-                                             const scenes::WindowTrack& track,
+                                             const input::Window& window,
+                                             const input::WindowTrack& track,
                                              const FeatureOptions& options = {},
                                              const ActorFrame* frame = nullptr);
 

@@ -12,8 +12,8 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "lanercnn/input/window.h"
 #include "lanercnn/mapdb/lane_graph.h"
-#include "lanercnn/scenes/windows.h"
 
 namespace lanercnn::model {
 
@@ -72,11 +72,11 @@ struct MotionState {
 };
 
 // A step that counts: valid, with a finite position.
-bool IsObserved(const scenes::GridState& s);
+bool IsObserved(const input::GridState& s);
 
 // InvalidArgument when `track` has fewer than past_steps entries, dt is not
 // positive and finite, or no past step is valid.
-absl::StatusOr<MotionState> EstimateMotion(const scenes::WindowTrack& track, int past_steps,
+absl::StatusOr<MotionState> EstimateMotion(const input::WindowTrack& track, int past_steps,
                                            double dt, const MotionEstimateOptions& options = {});
 
 // Constant velocity: position + velocity * t.

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "lanercnn/base/json_fields.h"
 #include "lanercnn/model/safetensors.h"
 
 namespace lanercnn::model {
@@ -62,9 +63,13 @@ struct ModelConfig {
   double horizon_s() const { return future_steps * dt; }
   // Sequence length after each stride-2 convolution: ceil(n / 2) until <= 3... see CnnLengths.
   std::string ToJson() const;
-  // Strict: unknown keys, wrong types and out-of-range values are InvalidArgument
-  // naming the key. Missing keys keep their defaults.
+  // Strict (base/json_fields.h): unknown keys, wrong types and out-of-range
+  // values are InvalidArgument naming the key. Missing keys keep their defaults.
   static absl::StatusOr<ModelConfig> FromJson(std::string_view json);
+  // The same for an object nested in a larger config at `prefix` (errors name
+  // "prefix.key").
+  static absl::StatusOr<ModelConfig> FromJsonObject(const base::Json& object,
+                                                    std::string_view prefix = "");
 };
 
 // Sequence lengths through a shortcut's 1-D CNN: the input length, then

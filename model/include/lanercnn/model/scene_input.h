@@ -22,13 +22,13 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "lanercnn/input/window.h"
 #include "lanercnn/mapdb/region_graph.h"
 #include "lanercnn/model/features.h"
 #include "lanercnn/model/lane_conv.h"
-#include "lanercnn/model/layers.h"
 #include "lanercnn/model/laneroi.h"
+#include "lanercnn/model/layers.h"
 #include "lanercnn/model/model_config.h"
-#include "lanercnn/scenes/windows.h"
 
 namespace lanercnn::model {
 
@@ -84,13 +84,13 @@ struct SceneInput {
 // The present speed of `track` (m/s): the recorded velocity when given, else
 // a least-squares fit through the last valid steps (up to 5, over at most
 // 0.5 s); 0 for an actor seen once.
-double EstimatePresentSpeed(const scenes::Window& window, const scenes::WindowTrack& track);
+double EstimatePresentSpeed(const input::Window& window, const input::WindowTrack& track);
 
 // The actor's past as the LaneRoI builder wants it (map frame).
-ActorHistory HistoryOf(const scenes::Window& window, const scenes::WindowTrack& track);
+ActorHistory HistoryOf(const input::Window& window, const input::WindowTrack& track);
 
 // The box a region must cover for all of `tracks`' LaneRoIs.
-mapdb::Box2 SceneRegion(const scenes::Window& window, std::span<const int32_t> tracks,
+mapdb::Box2 SceneRegion(const input::Window& window, std::span<const int32_t> tracks,
                         const ModelConfig& config);
 
 // Pairs (target t, source s) with |centre_s - midpoint_t| <= radius (+0.1 mm
@@ -111,14 +111,14 @@ void RelativePose(const PoolVector& target, const PoolVector& source, float* out
 // cover SceneRegion(). Actors that cannot get a LaneRoI land in `skipped`
 // with the reason; InvalidArgument only for a window without a present step
 // or a bad track index. A window with fewer past steps than the model's is
-// encoded as if its oldest steps were unobserved (scenes::WithPastSteps), and
+// encoded as if its oldest steps were unobserved (input::WithPastSteps), and
 // gives the same input as that padded window.
 struct EncodeTimings {
   double laneroi_ms = 0.0;   // LaneRoiBuilder (adjacency + every Build).
   double features_ms = 0.0;  // Everything else.
 };
 absl::StatusOr<SceneInput> EncodeScene(const mapdb::RegionGraph& region,
-                                       const scenes::Window& window,
+                                       const input::Window& window,
                                        std::span<const int32_t> tracks, const ModelConfig& config,
                                        EncodeTimings* timings = nullptr);
 

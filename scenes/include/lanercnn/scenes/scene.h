@@ -18,21 +18,9 @@
 #include <vector>
 
 #include "absl/status/status.h"
+#include "lanercnn/input/actor_type.h"
 
 namespace lanercnn::scenes {
-
-enum class ActorType : int {
-  kUnknown = 0,
-  kVehicle = 1,  // Cars and vans.
-  kPedestrian = 2,
-  kCyclist = 3,
-  kMotorcyclist = 4,
-  kBus = 5,
-  kTruck = 6,
-};
-std::string_view ActorTypeName(ActorType t);  // "vehicle", "pedestrian", ...
-// Vehicles, buses and trucks: the types the model forecasts by default.
-bool IsVehicleType(ActorType t);
 
 struct ActorState {
   double t = 0.0;  // Seconds.
@@ -45,7 +33,7 @@ struct ActorState {
 
 struct Actor {
   std::string id;
-  ActorType type = ActorType::kUnknown;
+  input::ActorType type = input::ActorType::kUnknown;
   std::optional<double> length;  // Metres.
   std::optional<double> width;
   std::vector<ActorState> states;  // Strictly increasing t.

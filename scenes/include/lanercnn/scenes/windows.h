@@ -1,28 +1,33 @@
-// Windows: fixed-length slices of a scene for forecasting, the paper's
-// protocol (2 s past = 20 steps, 3 s future = 30 steps, 10 Hz).
+// Windows: fixed-length slices of a recorded scene on the model's grid, the
+// paper's protocol (2 s past = 20 steps, 3 s future = 30 steps, 10 Hz), as
+// input::Window (the model-input contract, input/window.h).
 //
 // A Window holds every actor observed at the present step (the last past
 // step), each as a track on the window's time grid with a validity flag per
-// step, and the ids of its target actors: those the harness scores. Targets
-// are, by default, vehicles observed at every step of the window (past and
-// future); the rule is configurable. Enumeration is deterministic: window
-// presents every `stride_steps` steps, and when a per-track cap applies the
-// kept (actor, present) pairs are chosen by a seeded shuffle that depends
-// only on (seed, recording id, actor id).
+// step, and the ids of its target actors: those the harness scores. The
+// tracks are the actors' states put on the scene's grid by the one resampler
+// (input/resample.h) with `WindowOptions::resample`: a recorded state on a
+// grid time is that step, states of consecutive recorded frames are
+// interpolated between when off the grid, and a missing recorded frame stays
+// a masked step. Targets are, by default, vehicles observed at every step of
+// the window (past and future); the rule is configurable. Enumeration is
+// deterministic: window presents every `stride_steps` steps, and when a
+// per-track cap applies the kept (actor, present) pairs are chosen by a
+// seeded shuffle that depends only on (seed, recording id, actor id).
 #ifndef LANERCNN_SCENES_WINDOWS_H_
 #define LANERCNN_SCENES_WINDOWS_H_
 
 #include <cstdint>
-#include <optional>
-#include <string>
 #include <vector>
 
+#include "lanercnn/input/resample.h"
+#include "lanercnn/input/window.h"
 #include "lanercnn/scenes/scene.h"
 
 namespace lanercnn::scenes {
 
 enum class TargetRule : int {
-  kVehiclesFullyObserved = 0,  // IsVehicleType and valid at every window step.
+  kVehiclesFullyObserved = 0,  // input::IsVehicleType and valid at every window step.
   kFocalOnly = 1,              // The scene's focal actors (Argoverse), fully observed.
   kAllFullyObserved = 2,       // Any type, valid at every window step.
 };
@@ -35,53 +40,18 @@ struct WindowOptions {
   TargetRule targets = TargetRule::kVehiclesFullyObserved;
   int max_windows_per_track = 0;  // 0: no cap.
   uint64_t seed = 0;
-  // States within this fraction of dt of a grid time count for that step.
-  double grid_tolerance = 0.3;
-};
-
-struct GridState {
-  bool valid = false;
-  double x = 0.0;
-  double y = 0.0;
-  std::optional<double> heading;
-  std::optional<double> vx;
-  std::optional<double> vy;
-};
-
-struct WindowTrack {
-  std::string id;
-  ActorType type = ActorType::kUnknown;
-  std::optional<double> length;
-  std::optional<double> width;
-  // past_steps + future_steps entries; index past_steps - 1 is the present.
-  std::vector<GridState> steps;
-};
-
-struct Window {
-  std::string id;            // "<recording_id>@<present frame>"
-  std::string source;
-  std::string recording_id;
-  std::string map_id;
-  int64_t present_frame = 0; // Frame index of the present in the scene's grid.
-  double present_time = 0.0; // Scene time of the present, seconds.
-  int past_steps = 0;
-  int future_steps = 0;
-  double dt = 0.1;
-  std::vector<WindowTrack> tracks;  // Every actor valid at the present; targets first.
-  std::vector<int> target_indices;  // Indices into `tracks`.
-
-  const GridState& present(const WindowTrack& t) const { return t.steps[past_steps - 1]; }
+  // How states become grid steps, in seconds: 0.15 s is 1.5 steps of the
+  // default dt, so a state between two recorded frames is interpolated and a
+  // missing recorded frame (0.2 s between states) stays masked; nothing is
+  // extrapolated past an actor's last state.
+  input::ResampleOptions resample = {.on_step_tolerance = 1e-6,
+                                     .max_interpolation_gap = 0.15,
+                                     .max_extrapolation = 0.0};
 };
 
 // Cuts `scene` into windows. Actors not observed at a window's present are
 // left out of that window.
-std::vector<Window> MakeWindows(const Scene& scene, const WindowOptions& options);
-
-// `window` with exactly `past_steps` past steps ending at the same present:
-// the oldest steps are dropped when there are more, unobserved steps are
-// prepended when there are fewer (an actor seen for 1 s is, to a model of
-// 2 s, an actor whose first second is not observed). past_steps >= 1.
-Window WithPastSteps(const Window& window, int past_steps);
+std::vector<input::Window> MakeWindows(const Scene& scene, const WindowOptions& options);
 
 }  // namespace lanercnn::scenes
 

@@ -102,6 +102,9 @@ struct ServerConfig {
   int64_t region_cache_bytes = int64_t{256} << 20;
   double region_tile_m = 50.0;                // Region boxes are snapped outward to this grid.
   double map_refresh_interval_seconds = 0.0;  // 0: ask the store on every request.
+  // Versions of each map id the store holds; each ingest prunes the older
+  // ones (1: only the latest). Requests may pin any held version.
+  int keep_map_versions = 3;
   std::string auth_token;       // Bearer token for writes; never put in a config file.
   std::string auth_token_file;  // File whose first line is the token.
   TlsConfig tls;

@@ -2,6 +2,13 @@
 // deletion, lane queries and the IngestMap upload — on the server's map
 // store, with the API's validation, paging and error model.
 //
+// Versions: the store holds the newest keep_map_versions versions of each id.
+// Reads take an optional version (unset: the latest) and answer a version that
+// is not held with FAILED_PRECONDITION + ERROR_REASON_MAP_VERSION_UNAVAILABLE
+// (MapCatalog::VersionUnavailable, naming the held versions). An ingest drops
+// only the pruned versions from the caches, so requests pinned to the versions
+// still held keep their cached regions and lanes.
+//
 // Writes (ingest, delete) are serialised by one mutex, so the optimistic
 // concurrency checks (expected_version) and the write are atomic with
 // respect to this server's other writes. (Another process writing the same
@@ -40,6 +47,8 @@ class MapOps {
          const ServerLimits& limits);
 
   RpcError List(const v1::ListMapsRequest& request, v1::ListMapsResponse& response);
+  RpcError ListVersions(const v1::ListMapVersionsRequest& request,
+                        v1::ListMapVersionsResponse& response);
   RpcError Get(const v1::GetMapRequest& request, v1::MapInfo& response);
   RpcError Delete(const v1::DeleteMapRequest& request, v1::DeleteMapResponse& response);
   RpcError Query(const v1::QueryLanesRequest& request, v1::QueryLanesResponse& response);

@@ -2,12 +2,14 @@
 //
 // A request's region (model::SceneRegion of its tracks) is snapped outward to
 // a grid of `tile_m` tiles, so nearby scenes ask for the same box, and looked
-// up under the key (map id, map version, tile range). A miss loads the box
-// from the store (MapStore::LoadRegion, one read transaction: one version);
-// concurrent misses of one key wait for the same load. The region is stored
-// under the version it was actually read at, so a map re-ingested while
-// serving gets new keys, and requests holding the old region (a shared_ptr)
-// finish on it. Entries are evicted least-recently-used when the estimated
+// up under the key (map id, map version, tile range). A miss loads the box of
+// that version from the store (MapStore::LoadRegion, one read transaction:
+// one version, read whole); concurrent misses of one key wait for the same
+// load. Several versions of one map are cached side by side (a fleet pinned
+// to an older version keeps its regions when a newer one is ingested). A
+// request holds its region (a shared_ptr), so a version pruned or deleted
+// after the load never changes what the request reads: it finishes on memory
+// it holds. Entries are evicted least-recently-used when the estimated
 // bytes exceed the budget (a region larger than a shard's share of the
 // budget is used but not kept).
 //
@@ -22,6 +24,7 @@
 #include <list>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -46,18 +49,21 @@ class RegionCache {
  public:
   RegionCache(mapdb::MapStore& store, int64_t budget_bytes, double tile_m, int shards = 8);
 
-  // The region of `map_id` covering `box`, at `version` when that version is
-  // current (else at whatever version the store holds now; check
-  // region->map_version()).
+  // The region of `map_id` covering `box`, at `version` while the store holds
+  // it. A version pruned or deleted since the caller resolved it is not read
+  // at all: the latest held version is returned instead, and the caller
+  // checks region->map_version() (a pinned request then fails as not held;
+  // an unpinned one serves the newer version).
   absl::StatusOr<RegionLookup> Get(const std::string& map_id, int64_t version,
                                    const mapdb::Box2& box);
 
   // `box` snapped outward to the tile grid.
   mapdb::Box2 Snap(const mapdb::Box2& box) const;
 
-  // Drops every entry of `map_id` (after a delete; new versions need no
-  // invalidation since they have new keys, but this frees memory early).
-  void Forget(const std::string& map_id);
+  // Drops the entries of `map_id` at `version` (unset: every version), after a
+  // delete or a prune; new versions need no invalidation since they have new
+  // keys, but this frees memory early.
+  void Forget(const std::string& map_id, std::optional<int64_t> version = std::nullopt);
 
   int64_t bytes() const { return bytes_.load(); }
   int64_t entries() const { return entries_.load(); }

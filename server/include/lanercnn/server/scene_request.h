@@ -1,15 +1,17 @@
-// SceneRequest: a validated PredictRequest as the engine sees it — a
-// scenes::Window on the model's 10 Hz history grid ending at the reference
+// SceneRequest: a validated PredictRequest as the engine sees it — an
+// input::Window on the model's 10 Hz history grid ending at the reference
 // time — plus which actors are forecast and why the others are not.
 //
-// Resampling (forecaster.proto, Actor.states): states older than the history
+// Resampling (forecaster.proto, Actor.states) is the one resampler's
+// (input/resample.h), on the past steps only: states older than the history
 // window (history_seconds before the reference time) are ignored; grid step
-// times are reference - (past_steps - 1 - i) * dt. A grid time between two
-// states is linearly interpolated (position, velocity when both states have
-// it, heading along the shorter arc when both have it); a grid time before
-// the first state is masked (no extrapolation backwards); a grid time after
-// the last state — only possible within max_state_age_ms of the reference —
-// is extrapolated at the last velocity (recorded, else from the last two
+// times are reference - (past_steps - 1 - i) * dt. A state within 1 us of a
+// step time is that step; a step between two states is linearly interpolated
+// however far apart they are (position, velocity when both states have it,
+// heading along the shorter arc when both have it); a step before the first
+// state is masked (no extrapolation backwards); a step after the last state —
+// only when the last state is within max_state_age_ms of the reference — is
+// extrapolated at the last velocity (recorded, else from the last two
 // states, else held).
 //
 // Only actors valid at the present step are window tracks (context for every
@@ -27,7 +29,7 @@
 #include <string>
 #include <vector>
 
-#include "lanercnn/scenes/windows.h"
+#include "lanercnn/input/window.h"
 #include "lanercnn/server/config.h"
 #include "lanercnn/v1/forecaster.pb.h"
 
@@ -52,7 +54,7 @@ struct KinematicTarget {
 };
 
 struct SceneRequest {
-  scenes::Window window;
+  input::Window window;
   std::vector<int32_t> track_of_actor;  // Request actor -> window track, or -1.
   std::vector<int> actor_of_track;      // Window track -> request actor.
   std::vector<int32_t> targets;         // Window tracks the network forecasts, in request order.
@@ -65,8 +67,8 @@ struct SceneRequest {
 SceneRequest BuildSceneRequest(const v1::PredictRequest& request, const ForecastPolicy& policy,
                                const GridSpec& grid);
 
-// The proto actor type as the scenes type (ACTOR_TYPE_UNKNOWN -> kUnknown).
-scenes::ActorType ToScenesType(v1::ActorType type);
+// The proto actor type as the model-input type (ACTOR_TYPE_UNKNOWN -> kUnknown).
+input::ActorType ToActorType(v1::ActorType type);
 
 }  // namespace lanercnn::server
 

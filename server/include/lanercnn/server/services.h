@@ -147,7 +147,8 @@ class MapServiceImpl final
               v1::MapService::WithRawCallbackMethod_GetMap<
                   v1::MapService::WithRawCallbackMethod_DeleteMap<
                       v1::MapService::WithRawCallbackMethod_QueryLanes<
-                          v1::MapService::Service>>>>> {
+                          v1::MapService::WithRawCallbackMethod_ListMapVersions<
+                              v1::MapService::Service>>>>>> {
  public:
   explicit MapServiceImpl(ServerCore& core) : core_(core) {}
 
@@ -165,6 +166,9 @@ class MapServiceImpl final
   grpc::ServerUnaryReactor* QueryLanes(grpc::CallbackServerContext* context,
                                        const grpc::ByteBuffer* request,
                                        grpc::ByteBuffer* response) override;
+  grpc::ServerUnaryReactor* ListMapVersions(grpc::CallbackServerContext* context,
+                                            const grpc::ByteBuffer* request,
+                                            grpc::ByteBuffer* response) override;
 
  private:
   ServerCore& core_;

@@ -28,9 +28,9 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "lanercnn/input/window.h"
 #include "lanercnn/model/geometry.h"
 #include "lanercnn/model/scene_input.h"
-#include "lanercnn/scenes/windows.h"
 
 namespace lanercnn::train {
 
@@ -48,7 +48,7 @@ struct ActorLabel {
 };
 
 absl::StatusOr<ActorLabel> MakeActorLabel(const model::SceneInput& input,
-                                          const scenes::Window& window, int32_t actor,
+                                          const input::Window& window, int32_t actor,
                                           const LabelOptions& options);
 
 // Local indices of the actor's RoI nodes farther than `radius_m` from the end
@@ -58,7 +58,7 @@ std::vector<int32_t> NegativeNodes(const model::SceneInput& input, const ActorLa
 
 // The ground-truth heading of `track` in the map frame at future step
 // `future_steps` (rule above; `present_heading` is the fallback).
-double GroundTruthFinalHeading(const scenes::Window& window, const scenes::WindowTrack& track,
+double GroundTruthFinalHeading(const input::Window& window, const input::WindowTrack& track,
                                int future_steps, double present_heading);
 
 }  // namespace lanercnn::train

@@ -56,7 +56,7 @@ struct SampleStats {
 };
 
 struct TrainingSample {
-  scenes::Window window;
+  input::Window window;
   model::SceneInput input;
   std::vector<ActorLabel> labels;  // One per supervised actor.
   SampleStats stats;
@@ -67,19 +67,19 @@ struct ActorSelection {
   std::vector<int32_t> context;     // Track indices, ascending.
   std::vector<int32_t> supervised;  // Track indices (a subset of context).
 };
-ActorSelection SelectActors(const scenes::Window& window, const SampleOptions& options);
+ActorSelection SelectActors(const input::Window& window, const SampleOptions& options);
 
 // The region SelectActors' context needs (SceneRegion of those tracks).
-mapdb::Box2 SampleRegion(const scenes::Window& window, const SampleOptions& options,
+mapdb::Box2 SampleRegion(const input::Window& window, const SampleOptions& options,
                          const model::ModelConfig& config);
 
 // `window` with the truncation of `options` applied (a copy when it applies).
-scenes::Window TruncateHistories(const scenes::Window& window, const SampleOptions& options);
+input::Window TruncateHistories(const input::Window& window, const SampleOptions& options);
 
 // Encodes and labels `window` on `region` (which covers SampleRegion); the
 // sample's window is the truncated one.
 absl::StatusOr<TrainingSample> BuildSample(const mapdb::RegionGraph& region,
-                                           const scenes::Window& window,
+                                           const input::Window& window,
                                            const model::ModelConfig& config,
                                            const SampleOptions& options);
 
