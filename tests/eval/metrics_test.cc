@@ -559,7 +559,7 @@ TEST(MetricsTest, InteractionMissesSplitIntoLateralAndLongitudinal) {
   ASSERT_TRUE(acc.Add("s", "w2", MustCompute(off_path)).ok());
   ASSERT_TRUE(acc.Add("s", "w3", MustCompute(hit)).ok());
   ASSERT_TRUE(acc.Add("s", "w4", MustCompute(on_path)).ok());
-  const MeanMetricsAtK& all = acc.Rows().back().by_k.back();
+  const MeanMetricsAtK all = acc.Rows().back().by_k.back();
   EXPECT_EQ(all.interaction_miss_rate, 0.75);
   EXPECT_EQ(all.interaction_longitudinal_miss_rate, 0.5);
   EXPECT_EQ(all.interaction_lateral_miss_rate, 0.25);
