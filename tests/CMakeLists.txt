@@ -49,6 +49,8 @@ foreach(_module scenes model eval)
     lanercnn_add_tests(${_module} DEPS lanercnn_${_module} nlohmann_json::nlohmann_json)
   endif()
 endforeach()
+# A module's own tests may read its internal headers (<module>/src), as its tools do.
+target_include_directories(eval_tests PRIVATE ${PROJECT_SOURCE_DIR}/eval/src)
 lanercnn_add_tests(train DEPS lanercnn_train_core nlohmann_json::nlohmann_json)
 if(TARGET lanercnn_train)
   # The libtorch trainer and its parity with the engine (-DLANERCNN_BUILD_TRAINER=ON).

@@ -1,6 +1,6 @@
 // The baselines: motion-state estimation from past steps, constant velocity,
 // CTRV, lane following at constant speed, and the name -> baseline factory.
-#include "lanercnn/eval/baselines.h"
+#include "baselines.h"
 
 #include <algorithm>
 #include <cmath>

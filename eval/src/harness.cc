@@ -10,7 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_format.h"
-#include "lanercnn/eval/manoeuvre.h"
+#include "manoeuvre.h"
 #include "lanercnn/mapdb/file_ingest.h"
 #include "lanercnn/mapdb/map_store.h"
 #include "lanercnn/mapdb/region_source.h"

@@ -1,4 +1,4 @@
-#include "lanercnn/eval/manoeuvre.h"
+#include "manoeuvre.h"
 
 #include <cmath>
 #include <optional>

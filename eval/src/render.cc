@@ -5,7 +5,7 @@
 // byte-for-byte reproducible, and no XML library is needed to write it.
 // Presentation attributes are used rather than CSS so that every SVG 1.1
 // renderer (browsers, rsvg, Inkscape, GitHub's image proxy) draws it alike.
-#include "lanercnn/eval/render.h"
+#include "render.h"
 
 #include <algorithm>
 #include <cmath>

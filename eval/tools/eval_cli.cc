@@ -26,10 +26,10 @@
 
 #include "absl/strings/str_format.h"
 #include "lanercnn/base/data_path.h"
-#include "lanercnn/eval/baselines.h"
+#include "baselines.h"
 #include "lanercnn/eval/lanercnn_predictor.h"
 #include "lanercnn/eval/harness.h"
-#include "lanercnn/eval/render.h"
+#include "render.h"
 #include "lanercnn/mapdb/map_store.h"
 #include "lanercnn/scenes/dataset.h"
 #include "lanercnn/scenes/splits.h"

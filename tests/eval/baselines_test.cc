@@ -2,7 +2,7 @@
 // on hand-built windows where each model is exact, past-only behaviour,
 // fallbacks, lane following on a hand-made forked road, and the comparison on
 // real INTERACTION windows when the data is present.
-#include "lanercnn/eval/baselines.h"
+#include "baselines.h"
 
 #include <algorithm>
 #include <cmath>

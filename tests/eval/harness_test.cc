@@ -13,7 +13,7 @@
 #include "absl/strings/str_format.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
-#include "lanercnn/eval/baselines.h"
+#include "baselines.h"
 #include "lanercnn/mapdb/file_io.h"
 #include "lanercnn/mapdb/importer.h"
 #include "test_support.h"

@@ -4,7 +4,7 @@
 // byte-identical reruns); the demo intersection gives the README picture.
 // When rsvg-convert is installed the pictures are also rasterised to PNG, so a
 // person can look at them; the test never depends on it.
-#include "lanercnn/eval/render.h"
+#include "render.h"
 
 #include <cmath>
 #include <cstdlib>

@@ -28,8 +28,8 @@
 // "target-heading", "target-label", "mode" (one polyline per predicted mode; stroke-opacity
 // carries the probability), "mode-end", "mode-label", "legend", "scale-bar",
 // "title".
-#ifndef LANERCNN_EVAL_RENDER_H_
-#define LANERCNN_EVAL_RENDER_H_
+#ifndef LANERCNN_EVAL_SRC_RENDER_H_
+#define LANERCNN_EVAL_SRC_RENDER_H_
 
 #include <string>
 #include <vector>
@@ -92,4 +92,4 @@ std::string RenderWindowSvg(const input::Window& window, const mapdb::RegionGrap
 
 }  // namespace lanercnn::eval
 
-#endif  // LANERCNN_EVAL_RENDER_H_
+#endif  // LANERCNN_EVAL_SRC_RENDER_H_

@@ -13,8 +13,8 @@
 // target with no valid past step) is InvalidArgument. Nothing throws and
 // nothing is cached across calls, so one instance may serve windows of
 // different maps (but not concurrently: Predict is not const).
-#ifndef LANERCNN_EVAL_BASELINES_H_
-#define LANERCNN_EVAL_BASELINES_H_
+#ifndef LANERCNN_EVAL_SRC_BASELINES_H_
+#define LANERCNN_EVAL_SRC_BASELINES_H_
 
 #include <memory>
 #include <numbers>
@@ -143,4 +143,4 @@ std::vector<std::string> BaselineNames();
 
 }  // namespace lanercnn::eval
 
-#endif  // LANERCNN_EVAL_BASELINES_H_
+#endif  // LANERCNN_EVAL_SRC_BASELINES_H_

@@ -10,8 +10,8 @@
 // left turn, clockwise a right turn, less is straight. Headings are directions
 // of travel measured over at least `heading_baseline_m` of path (robust to
 // position noise), falling back to the recorded heading.
-#ifndef LANERCNN_EVAL_MANOEUVRE_H_
-#define LANERCNN_EVAL_MANOEUVRE_H_
+#ifndef LANERCNN_EVAL_SRC_MANOEUVRE_H_
+#define LANERCNN_EVAL_SRC_MANOEUVRE_H_
 
 #include <numbers>
 #include <string_view>
@@ -38,4 +38,4 @@ Manoeuvre ClassifyManoeuvre(const input::Window& window, const input::WindowTrac
 
 }  // namespace lanercnn::eval
 
-#endif  // LANERCNN_EVAL_MANOEUVRE_H_
+#endif  // LANERCNN_EVAL_SRC_MANOEUVRE_H_
