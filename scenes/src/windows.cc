@@ -41,6 +41,17 @@ struct FramedTrack {
 
 }  // namespace
 
+std::string WindowId(std::string_view recording_id, double present_time) {
+  // Milliseconds, so ids stay exact for any recording clock (Argoverse's are
+  // epoch seconds) and two presents at least one grid step apart never meet.
+  const long long ms = std::llround(present_time * 1000.0);
+  const unsigned long long magnitude = static_cast<unsigned long long>(ms < 0 ? -ms : ms);
+  std::string fraction = absl::StrFormat("%03d", static_cast<int>(magnitude % 1000));
+  while (fraction.size() > 1 && fraction.back() == '0') fraction.pop_back();
+  return absl::StrFormat("%s@%s%d.%s", recording_id, ms < 0 ? "-" : "", magnitude / 1000,
+                         fraction);
+}
+
 std::vector<input::Window> MakeWindows(const Scene& scene, const WindowOptions& options) {
   std::vector<input::Window> windows;
   if (scene.actors.empty() || options.past_steps < 1 || options.future_steps < 0 ||
@@ -105,12 +116,12 @@ std::vector<input::Window> MakeWindows(const Scene& scene, const WindowOptions& 
 
   for (const auto& [present, target_tracks] : targets_at) {
     input::Window w;
-    w.id = absl::StrFormat("%s@%d", scene.recording_id, present);
     w.source = scene.source;
     w.recording_id = scene.recording_id;
     w.map_id = scene.map_id;
     w.present_frame = present;
     w.present_time = t0 + static_cast<double>(present) * dt;
+    w.id = WindowId(scene.recording_id, w.present_time);
     w.past_steps = past;
     w.future_steps = future;
     w.dt = dt;

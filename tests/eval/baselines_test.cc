@@ -69,7 +69,7 @@ input::WindowTrack MakeTrack(const std::string& id, Pos pos, Vel vel, Head head,
 
 input::Window MakeWindow(std::vector<input::WindowTrack> tracks, std::string map_id = "") {
   input::Window w;
-  w.id = "synthetic@19";
+  w.id = "synthetic@1.9";
   w.source = "synthetic";
   w.recording_id = "synthetic";
   w.map_id = std::move(map_id);

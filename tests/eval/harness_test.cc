@@ -88,6 +88,7 @@ TEST_F(HarnessTest, ConstantVelocityIsExactOnStraightTracksAndPredictionsRecompu
   std::string line;
   double fde_sum = 0;
   int n = 0;
+  int swerve_rows = 0;  // The window ids are the present times: 4.9 s is frame 50.
   while (std::getline(lines, line)) {
     const auto j = nlohmann::json::parse(line);
     ASSERT_TRUE(j.contains("window") && j.contains("source") && j.contains("actor"));
@@ -101,7 +102,8 @@ TEST_F(HarnessTest, ConstantVelocityIsExactOnStraightTracksAndPredictionsRecompu
     if (j["actor"] != "3") {
       EXPECT_NEAR(fde, 0.0, 1e-6) << line.substr(0, 80);
     }
-    if (j["actor"] == "3" && j["window"] == "DR_DEMO/vehicle_tracks_000@49") {
+    if (j["actor"] == "3" && j["window"] == "DR_DEMO/vehicle_tracks_000@4.9") {
+      ++swerve_rows;
       // After 4 s, y = 0.5 (t - 4)^2. From the present at 4.9 s the velocity
       // extrapolation misses the curvature: 0.5 * 3^2 = 4.5 m with the tangent
       // velocity, 4.65 m with the last displacement.
@@ -112,6 +114,7 @@ TEST_F(HarnessTest, ConstantVelocityIsExactOnStraightTracksAndPredictionsRecompu
     ++n;
   }
   ASSERT_EQ(n, 12);
+  EXPECT_EQ(swerve_rows, 1);
   const auto rows = result->metrics.Rows();
   ASSERT_EQ(rows.back().name, "all");
   EXPECT_NEAR(rows.back().by_k[0].min_fde, fde_sum / n, 1e-9);
@@ -147,7 +150,7 @@ TEST_F(HarnessTest, WindowCapAndListAreDeterministic) {
   EXPECT_EQ(first->windows, 2);
   EXPECT_EQ(a.str(), b.str());
   options.max_windows = 0;
-  options.window_ids = std::set<std::string>{"DR_DEMO/vehicle_tracks_000@29"};
+  options.window_ids = std::set<std::string>{"DR_DEMO/vehicle_tracks_000@2.9"};
   options.predictions_out = nullptr;
   auto listed = Evaluate(**cv, options);
   ASSERT_TRUE(listed.ok());

@@ -627,7 +627,7 @@ TEST(RenderTest, WritesPictures) {
   const Path south_approach{south_in};
 
   input::Window w;
-  w.id = "demo@120";
+  w.id = "demo@12.0";
   w.source = "synthetic";
   w.recording_id = "demo";
   w.map_id = "demo_intersection";

@@ -24,7 +24,7 @@ mapdb::LaneGraph Moved(double angle, double tx, double ty) {
 // A window with one target driving east on lane a at 5 m/s, moved likewise.
 input::Window MovedWindow(double angle, double tx, double ty) {
   input::Window w;
-  w.id = "w@19";
+  w.id = "w@1.9";
   w.map_id = "m";
   w.past_steps = 20;
   w.future_steps = 30;

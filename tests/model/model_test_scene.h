@@ -51,7 +51,7 @@ inline mapdb::LaneGraph MovedSmallGraph(const RigidMotion& m) {
 // "once" seen only at the present step on lane b. Steps: 20 past + 30 future.
 inline input::Window MovedScene(const RigidMotion& m) {
   input::Window w;
-  w.id = "scene@19";
+  w.id = "scene@1.9";
   w.map_id = "m";
   w.past_steps = 20;
   w.future_steps = 30;

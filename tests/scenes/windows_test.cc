@@ -32,13 +32,36 @@ Scene MakeScene() {
   return s;
 }
 
+TEST(WindowIdTest, NamesThePresentTimeToTheMillisecondWithOneDecimalKept) {
+  EXPECT_EQ(WindowId("DR_USA_Intersection_MA/vehicle_tracks_010", 52.0),
+            "DR_USA_Intersection_MA/vehicle_tracks_010@52.0");
+  EXPECT_EQ(WindowId("r", 11.0000000001), "r@11.0");
+  EXPECT_EQ(WindowId("r", 0.1 + 0.2), "r@0.3");
+  EXPECT_EQ(WindowId("r", 12.345), "r@12.345");
+  EXPECT_EQ(WindowId("r", 12.34), "r@12.34");
+  EXPECT_EQ(WindowId("r", 0.0), "r@0.0");
+  EXPECT_EQ(WindowId("r", -0.25), "r@-0.25");
+  EXPECT_EQ(WindowId("log", 1634567890.3), "log@1634567890.3");  // Epoch-second clocks.
+}
+
+TEST(MakeWindowsTest, IdsFollowTheRecordingsClockNotItsFirstState) {
+  Scene s = MakeScene();
+  for (Actor& a : s.actors) {
+    for (ActorState& st : a.states) st.t += 100.0;  // The file's clock starts at 100 s.
+  }
+  const std::vector<input::Window> w = MakeWindows(s, {});
+  ASSERT_FALSE(w.empty());
+  EXPECT_EQ(w[0].present_frame, 19);
+  EXPECT_EQ(w[0].id, "rec@101.9");
+}
+
 TEST(MakeWindowsTest, PresentsEveryStrideWithFullyObservedVehicleTargets) {
   const std::vector<input::Window> w = MakeWindows(MakeScene(), {});
   // Presents 19, 29, ..., 69 (69 + 30 = 99 is the last frame).
   ASSERT_EQ(w.size(), 6u);
   EXPECT_EQ(w[0].present_frame, 19);
   EXPECT_EQ(w.back().present_frame, 69);
-  EXPECT_EQ(w[0].id, "rec@19");
+  EXPECT_EQ(w[0].id, "rec@1.9");  // The present time on the recording's clock.
   EXPECT_NEAR(w[0].present_time, 1.9, 1e-12);
   // At 19: car and holey are targets (holey's gap at 55 is outside 0..49); walker is context.
   ASSERT_EQ(w[0].target_indices.size(), 2u);

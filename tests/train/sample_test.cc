@@ -14,7 +14,7 @@ namespace {
 // A window of `tracks` fully observed tracks (20 past + 30 future steps).
 input::Window ManyTracks(int tracks) {
   input::Window w;
-  w.id = "rec@42";
+  w.id = "rec@4.2";
   w.past_steps = 20;
   w.future_steps = 30;
   for (int t = 0; t < tracks; ++t) {
@@ -75,7 +75,7 @@ TEST(TruncateHistoriesTest, DeterministicPerWindowAndOffByDefault) {
   const input::Window a = TruncateHistories(w, options);
   const input::Window b = TruncateHistories(w, options);
   input::Window other_id = w;
-  other_id.id = "rec@43";
+  other_id.id = "rec@4.3";
   const input::Window c = TruncateHistories(other_id, options);
   int differ = 0;
   for (size_t k = 0; k < w.tracks.size(); ++k) {

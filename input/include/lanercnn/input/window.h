@@ -50,7 +50,7 @@ struct WindowTrack {
 };
 
 struct Window {
-  std::string id;            // Recorded: "<recording_id>@<present frame>"; served: the request id.
+  std::string id;            // Recorded: scenes::WindowId; served: the request id.
   std::string source;
   std::string recording_id;
   std::string map_id;

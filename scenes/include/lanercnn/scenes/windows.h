@@ -18,6 +18,8 @@
 #define LANERCNN_SCENES_WINDOWS_H_
 
 #include <cstdint>
+#include <string>
+#include <string_view>
 #include <vector>
 
 #include "lanercnn/input/resample.h"
@@ -48,6 +50,13 @@ struct WindowOptions {
                                      .max_interpolation_gap = 0.15,
                                      .max_extrapolation = 0.0};
 };
+
+// A recorded window's id: "<recording id>@<present time>", the time in seconds
+// on the recording's own clock (the clock of its file, the `--at` of
+// lanercnn-client predict) to the millisecond, trailing zeros dropped but one
+// decimal kept: "DR_USA_Intersection_MA/vehicle_tracks_010@52.0". One rule for
+// every source, whatever its frame numbering.
+std::string WindowId(std::string_view recording_id, double present_time);
 
 // Cuts `scene` into windows. Actors not observed at a window's present are
 // left out of that window.

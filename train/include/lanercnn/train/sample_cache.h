@@ -40,7 +40,7 @@
 
 namespace lanercnn::train {
 
-inline constexpr uint32_t kSampleCacheVersion = 2;
+inline constexpr uint32_t kSampleCacheVersion = 3;
 
 uint64_t CacheKey(const model::ModelConfig& config, const scenes::WindowOptions& windows,
                   const SampleOptions& samples);
