@@ -24,4 +24,5 @@ lanercnn_add_library(lanercnn_client ${CMAKE_CURRENT_SOURCE_DIR}
   PRIVATE_DEPS nlohmann_json::nlohmann_json OpenSSL::Crypto ZLIB::ZLIB)
 
 add_executable(lanercnn-client ${CMAKE_CURRENT_SOURCE_DIR}/tools/client_main.cc)
+target_include_directories(lanercnn-client PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(lanercnn-client PRIVATE lanercnn_client CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -30,18 +30,24 @@ function(lanercnn_add_test_executable target)
     PROPERTIES LABELS ${ARG_LABEL} ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1")
 endfunction()
 
+# A module's own tests may read its internal headers (<module>/src), as its
+# tools do; INTERNALS names further modules whose internals a suite reads
+# (train_torch: train's, e2e: the server's).
 function(lanercnn_add_tests module)
-  cmake_parse_arguments(ARG "" "" "DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "" "DEPS;INTERNALS" ${ARGN})
   file(GLOB _tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.cc)
   lanercnn_add_test_executable(${module}_tests SOURCES ${_tests} DEPS ${ARG_DEPS} LABEL ${module})
+  foreach(_internal ${module} ${ARG_INTERNALS})
+    if(IS_DIRECTORY ${PROJECT_SOURCE_DIR}/${_internal}/src)
+      target_include_directories(${module}_tests PRIVATE ${PROJECT_SOURCE_DIR}/${_internal}/src)
+    endif()
+  endforeach()
 endfunction()
 
 lanercnn_add_tests(base DEPS lanercnn_base nlohmann_json::nlohmann_json)
 lanercnn_add_tests(input DEPS lanercnn_input)
 lanercnn_add_tests(geo DEPS lanercnn_geo GeographicLib::GeographicLib)
 lanercnn_add_tests(mapdb DEPS lanercnn_mapdb nlohmann_json::nlohmann_json)
-# The OpenDRIVE reference-line maths is internal to mapdb and tested directly.
-target_include_directories(mapdb_tests PRIVATE ${PROJECT_SOURCE_DIR}/mapdb/src)
 # Projector tests check against GeographicLib's own forward/reverse.
 target_link_libraries(mapdb_tests PRIVATE lanercnn_geo GeographicLib::GeographicLib)
 foreach(_module scenes model eval)
@@ -49,12 +55,10 @@ foreach(_module scenes model eval)
     lanercnn_add_tests(${_module} DEPS lanercnn_${_module} nlohmann_json::nlohmann_json)
   endif()
 endforeach()
-# A module's own tests may read its internal headers (<module>/src), as its tools do.
-target_include_directories(eval_tests PRIVATE ${PROJECT_SOURCE_DIR}/eval/src)
 lanercnn_add_tests(train DEPS lanercnn_train_core nlohmann_json::nlohmann_json)
 if(TARGET lanercnn_train)
   # The libtorch trainer and its parity with the engine (-DLANERCNN_BUILD_TRAINER=ON).
-  lanercnn_add_tests(train_torch DEPS lanercnn_train nlohmann_json::nlohmann_json)
+  lanercnn_add_tests(train_torch DEPS lanercnn_train nlohmann_json::nlohmann_json INTERNALS train)
 endif()
 if(TARGET lanercnn_proto)
   lanercnn_add_tests(proto DEPS lanercnn_proto)
@@ -66,7 +70,8 @@ if(TARGET lanercnn_client)
   lanercnn_add_tests(client DEPS lanercnn_client nlohmann_json::nlohmann_json)
 endif()
 if(TARGET lanercnn_server AND TARGET lanercnn_client)
-  lanercnn_add_tests(e2e DEPS lanercnn_server lanercnn_client lanercnn_eval nlohmann_json::nlohmann_json)
+  lanercnn_add_tests(e2e DEPS lanercnn_server lanercnn_client lanercnn_eval nlohmann_json::nlohmann_json
+                     INTERNALS client)
   # The end-to-end tests also run the real binaries.
   target_compile_definitions(e2e_tests PRIVATE
     LANERCNN_SERVER_BIN="$<TARGET_FILE:lanercnn-server>"

@@ -28,6 +28,7 @@ target_link_libraries(lanercnn_train_core
   PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB OpenMP::OpenMP_CXX)
 
 add_executable(lanercnn-train ${_train_dir}/tools/train_cli.cc)
+target_include_directories(lanercnn-train PRIVATE ${_train_dir}/src)
 target_link_libraries(lanercnn-train PRIVATE lanercnn_train_core CLI11::CLI11
                       nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
 

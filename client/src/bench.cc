@@ -1,4 +1,4 @@
-#include "lanercnn/client/bench.h"
+#include "bench.h"
 
 #include <algorithm>
 #include <array>

@@ -1,4 +1,4 @@
-#include "lanercnn/client/output.h"
+#include "output.h"
 
 #include <cmath>
 #include <nlohmann/json.hpp>
@@ -43,7 +43,7 @@ std::string FormatTable(const v1::PredictRequest& request, const v1::PredictResp
   std::string out = absl::StrFormat("map %s v%d, model %s v%d, request %s\n", response.map_id(),
                                     response.map_version(), response.model().name(),
                                     response.model().version(), response.request_id());
-  out += absl::StrFormat("%-20s %-12s %-17s %4s %6s %10s %10s %8s\n", "ACTOR", "TYPE", "METHOD",
+  out += absl::StrFormat("%-20s %-12s %-20s %4s %6s %10s %10s %8s\n", "ACTOR", "TYPE", "METHOD",
                          "MODE", "PROB", "END_X", "END_Y", "LENGTH");
   for (const v1::ActorForecast& f : response.forecasts()) {
     for (int m = 0; m < f.modes_size(); ++m) {
@@ -63,7 +63,7 @@ std::string FormatTable(const v1::PredictRequest& request, const v1::PredictResp
       const v1::Waypoint* end =
           mode.waypoints().empty() ? nullptr : &mode.waypoints().Get(mode.waypoints_size() - 1);
       out +=
-          absl::StrFormat("%-20s %-12s %-17s %4d %6.3f %10.2f %10.2f %8.1f\n",
+          absl::StrFormat("%-20s %-12s %-20s %4d %6.3f %10.2f %10.2f %8.1f\n",
                           m == 0 ? f.actor_id() : "", m == 0 ? TypeShort(f.actor_type()) : "",
                           m == 0 ? MethodShort(f.method()) : "", m + 1, mode.probability(),
                           end ? end->x() : NAN, end ? end->y() : NAN, length);

@@ -1,4 +1,4 @@
-#include "lanercnn/client/scene_file.h"
+#include "scene_file.h"
 
 #include <zlib.h>
 

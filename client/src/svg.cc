@@ -1,4 +1,4 @@
-#include "lanercnn/client/svg.h"
+#include "svg.h"
 
 #include <algorithm>
 #include <cmath>

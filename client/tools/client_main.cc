@@ -19,11 +19,11 @@
 
 #include "absl/strings/str_format.h"
 #include "google/protobuf/util/json_util.h"
-#include "lanercnn/client/bench.h"
+#include "bench.h"
 #include "lanercnn/client/client.h"
-#include "lanercnn/client/output.h"
-#include "lanercnn/client/scene_file.h"
-#include "lanercnn/client/svg.h"
+#include "output.h"
+#include "scene_file.h"
+#include "svg.h"
 
 namespace lanercnn::client {
 namespace {

@@ -1,5 +1,5 @@
-// The baselines: motion-state estimation from past steps, constant velocity,
-// CTRV, lane following at constant speed, and the name -> baseline factory.
+// The baselines: constant velocity, CTRV, lane following at constant speed,
+// the multi-modal kinematic forecaster, and the name -> baseline factory.
 #include "baselines.h"
 
 #include <algorithm>
@@ -99,6 +99,30 @@ absl::StatusOr<std::vector<MultiModalPrediction>> CtrvPredictor::Predict(
                          if (!m.ok()) return m.status();
                          return OneMode(model::CtrvRollout(*m, window.future_steps, window.dt));
                        });
+}
+
+// ---- Multi-modal kinematic ----------------------------------------------------
+
+absl::StatusOr<std::vector<MultiModalPrediction>> KinematicMultiModalPredictor::Predict(
+    const input::Window& window, const PredictionContext& context) {
+  return ForEachTarget(
+      window, context, [&](const input::WindowTrack& track) -> absl::StatusOr<MultiModalPrediction> {
+        absl::StatusOr<MotionState> m =
+            EstimateMotion(track, window.past_steps, window.dt, options_);
+        if (!m.ok()) return m.status();
+        std::vector<model::KinematicForecastMode> modes = model::MultiModalKinematicRollout(
+            *m, modes_.For(track.type), context.num_modes, window.future_steps, window.dt);
+        // An empty set (a caller's table) still owes the target a forecast.
+        if (modes.empty()) {
+          return OneMode(model::ConstantVelocityRollout(*m, window.future_steps, window.dt));
+        }
+        MultiModalPrediction p;
+        for (model::KinematicForecastMode& mode : modes) {
+          p.modes.push_back(std::move(mode.positions));
+          p.probabilities.push_back(mode.probability);
+        }
+        return p;
+      });
 }
 
 // ---- Lane following -----------------------------------------------------------
@@ -259,12 +283,15 @@ absl::StatusOr<std::vector<MultiModalPrediction>> LaneFollowingPredictor::Predic
 
 // ---- Factory ------------------------------------------------------------------
 
-std::vector<std::string> BaselineNames() { return {"constant_velocity", "ctrv", "lane_following"}; }
+std::vector<std::string> BaselineNames() {
+  return {"constant_velocity", "ctrv", "lane_following", "kinematic_multimodal"};
+}
 
 absl::StatusOr<std::unique_ptr<Predictor>> MakeBaseline(std::string_view name) {
   if (name == "constant_velocity") return std::make_unique<ConstantVelocityPredictor>();
   if (name == "ctrv") return std::make_unique<CtrvPredictor>();
   if (name == "lane_following") return std::make_unique<LaneFollowingPredictor>();
+  if (name == "kinematic_multimodal") return std::make_unique<KinematicMultiModalPredictor>();
   return absl::InvalidArgumentError(absl::StrFormat("unknown baseline \"%s\" (known: %s)", name,
                                                     absl::StrJoin(BaselineNames(), ", ")));
 }

@@ -1,10 +1,12 @@
 // The baselines every LaneRCNN number is reported beside: constant
-// velocity, constant turn rate and velocity (CTRV), and lane following at
+// velocity, constant turn rate and velocity (CTRV), lane following at
 // constant speed along the most likely lane paths (the Argoverse "NN+map"
-// baseline). docs/evaluation.md ("Baselines") states each
-// model, its parameters and the numbers measured with them.
+// baseline), and the multi-modal kinematic forecaster (constant velocity and
+// fitted variations of its heading and speed). docs/evaluation.md
+// ("Baselines") states each model, its parameters and the numbers measured
+// with them.
 //
-// Promises shared by all three: Predict reads only past steps (indices
+// Promises shared by all four: Predict reads only past steps (indices
 // 0 .. past_steps - 1) of the target tracks, so its output on
 // PastOnly(window) is identical; it returns one prediction per target, in
 // window.target_indices order, each mode exactly window.future_steps finite
@@ -71,6 +73,28 @@ class CtrvPredictor : public Predictor {
   MotionEstimateOptions options_;
 };
 
+// 4. Multi-modal kinematic: min(num_modes, K) straight-line modes per target
+// from model::MultiModalKinematicRollout, with the set of the target's type
+// (pedestrian, cyclist, other) and motion (moving or stationary) from
+// `modes` (default: the constants fitted on the train split), best first.
+// It holds constant velocity, so its min-FDE at K is never above constant
+// velocity's when K covers the set.
+class KinematicMultiModalPredictor : public Predictor {
+ public:
+  explicit KinematicMultiModalPredictor(
+      MotionEstimateOptions options = {},
+      const model::KinematicModeTable& modes = model::FittedKinematicModes())
+      : options_(options), modes_(modes) {}
+  std::string name() const override { return "kinematic_multimodal"; }
+  bool uses_map() const override { return false; }
+  absl::StatusOr<std::vector<MultiModalPrediction>> Predict(
+      const input::Window& window, const PredictionContext& context) override;
+
+ private:
+  MotionEstimateOptions options_;
+  model::KinematicModeTable modes_;  // Views of arrays that outlive the predictor.
+};
+
 struct LaneFollowingOptions {
   MotionEstimateOptions motion;
   // Region loaded per target: present position +- (speed * horizon + this).
@@ -134,8 +158,8 @@ class LaneFollowingPredictor : public Predictor {
   LaneFollowingOptions options_;
 };
 
-// "constant_velocity", "ctrv" or "lane_following" with default options;
-// InvalidArgument naming the known baselines otherwise.
+// "constant_velocity", "ctrv", "lane_following" or "kinematic_multimodal"
+// with default options; InvalidArgument naming the known baselines otherwise.
 absl::StatusOr<std::unique_ptr<Predictor>> MakeBaseline(std::string_view name);
 
 // The names MakeBaseline accepts.

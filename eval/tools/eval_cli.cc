@@ -6,11 +6,17 @@
 //                     [--maps DB] [--splits DIR] [--out DIR] [--predictions FILE.jsonl]
 //                     [--render N] [--render-window ID]...
 //   lanercnn-eval write-splits [--data DIR] [--sources a,b] [--out scenes/splits]
+//   lanercnn-eval fit-kinematic [--data DIR] [--sources a,b] [--splits DIR] [--past 20]
+//                     [--future 30] [--stride 10] [--k 6] [--out DIR]
 //
-// Predictors: constant_velocity, ctrv, lane_following, and lanercnn (the engine: a weights
-// file, or seeded random weights to exercise the pipeline).
+// Predictors: constant_velocity, ctrv, lane_following, kinematic_multimodal, and lanercnn (the
+// engine: a weights file, or seeded random weights to exercise the pipeline). fit-kinematic
+// fits kinematic_multimodal's modes on the train split (kinematic_fit.h) and writes them as
+// C++ for model/src/kinematics.cc.
 #include <unistd.h>
 
+#include <array>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -24,9 +30,11 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "lanercnn/base/data_path.h"
 #include "baselines.h"
+#include "kinematic_fit.h"
 #include "lanercnn/eval/lanercnn_predictor.h"
 #include "lanercnn/eval/harness.h"
 #include "render.h"
@@ -288,6 +296,131 @@ int WriteSplits(const std::string& data, const std::string& sources_arg, const s
   return 0;
 }
 
+struct FitArgs {
+  std::string data = DefaultDataDir();
+  std::string sources = "sind,argoverse2";
+  std::string splits;
+  int past = 20;
+  int future = 30;
+  int stride = 10;
+  int k = 6;
+  std::string out = "out/eval-fit-kinematic";
+};
+
+// The groups that get their own modes: KinematicModeTable's, by motion.
+constexpr std::array<const char*, 3> kFitFamilies = {"pedestrian", "cyclist", "other"};
+constexpr std::array<const char*, 3> kFitConstantNames = {"Pedestrian", "Cyclist", "Other"};
+
+size_t FitFamily(input::ActorType t) {
+  if (t == input::ActorType::kPedestrian) return 0;
+  if (t == input::ActorType::kCyclist) return 1;
+  return 2;
+}
+
+std::string Metres(double v) { return std::isfinite(v) ? absl::StrFormat("%.3f", v) : "-"; }
+
+// Fits on every fully observed target of the train split, read through the
+// harness exactly as `run --split train --targets all` reads it.
+int FitKinematic(const FitArgs& args, const std::string& command_line) {
+  auto sources = ParseSources(args.sources);
+  if (!sources.ok()) return Fail(sources.status());
+  EvaluationOptions options;
+  options.data_dir = args.data;
+  options.sources = *sources;
+  options.split = scenes::Split::kTrain;
+  options.splits_dir = args.splits;
+  options.windows.past_steps = args.past;
+  options.windows.future_steps = args.future;
+  options.windows.stride_steps = args.stride;
+  options.windows.targets = scenes::TargetRule::kAllFullyObserved;
+  options.num_modes = 1;
+  // samples[family][stationary]
+  std::array<std::array<std::vector<KinematicFitSample>, 2>, 3> samples;
+  absl::Status sample_error;
+  options.on_window = [&](const input::Window& window, const std::vector<MultiModalPrediction>&) {
+    for (int ti : window.target_indices) {
+      const input::WindowTrack& track = window.tracks[ti];
+      auto m = EstimateMotion(track, window.past_steps, window.dt);
+      if (!m.ok()) {
+        sample_error.Update(m.status());
+        continue;
+      }
+      const Trajectory gt = GroundTruth(window, track);
+      samples[FitFamily(track.type)][m->stationary ? 1 : 0].push_back({*m, gt.back()});
+    }
+  };
+  ConstantVelocityPredictor cv;
+  auto result = Evaluate(cv, options);
+  if (!result.ok()) return Fail(result.status());
+  if (!sample_error.ok()) return Fail(sample_error);
+  const double horizon_s = args.future * options.windows.dt;
+
+  std::string report = "<!-- " + command_line + " -->\n";
+  report += absl::StrFormat(
+      "Train split (%s): %d recordings, %d windows, %d targets; horizon %.1f s, K = %d.\n\n",
+      args.sources, result->recordings, result->windows, result->targets, horizon_s, args.k);
+  report += absl::StrCat("| group | motion | targets | CV minFDE1 | CV MR1 | set minFDE", args.k,
+                         " | set MR", args.k,
+                         " | most probable minFDE1 |\n|---|---|---:|---:|---:|---:|---:|---:|\n");
+  std::string cpp;
+  std::array<std::array<std::vector<model::KinematicMode>, 2>, 3> fitted;
+  const std::array<std::vector<model::KinematicMode>, 2> candidates = {
+      CandidateModes(DefaultMovingGrid()), CandidateModes(DefaultStationaryGrid())};
+  for (size_t f = 0; f < kFitFamilies.size(); ++f) {
+    for (int still = 0; still < 2; ++still) {
+      const std::string motion = still ? "stationary" : "moving";
+      const std::vector<KinematicFitSample>& group = samples[f][still];
+      auto fit = FitKinematicModes(group, candidates[still], static_cast<size_t>(args.k),
+                                   horizon_s);
+      if (fit.ok()) {
+        fitted[f][still] = fit->modes;
+        report += absl::StrFormat("| %s | %s | %d | %s | %s | %s | %s | %s |\n", kFitFamilies[f],
+                                  motion, fit->samples, Metres(fit->constant_velocity.mean_min_fde),
+                                  Metres(fit->constant_velocity.miss_rate),
+                                  Metres(fit->set.mean_min_fde), Metres(fit->set.miss_rate),
+                                  Metres(fit->most_probable.mean_min_fde));
+      } else {
+        // No targets of the group: constant velocity alone.
+        fitted[f][still] = {{0.0, 1.0, 0.0, 1.0}};
+        report += absl::StrFormat("| %s | %s | 0 | - | - | - | - | - |\n", kFitFamilies[f],
+                                  motion);
+      }
+      cpp += KinematicModesCpp(absl::StrFormat("k%s%sModes", kFitConstantNames[f],
+                                               still ? "Stationary" : "Moving"),
+                               fitted[f][still]);
+    }
+  }
+  // Whether a group's own modes beat another group's on its targets.
+  report += absl::StrFormat(
+      "\nmin-FDE%d (m) of each group's targets (rows) under each group's modes (columns):\n\n"
+      "| targets | motion | pedestrian modes | cyclist modes | other modes |\n"
+      "|---|---|---:|---:|---:|\n",
+      args.k);
+  for (size_t f = 0; f < kFitFamilies.size(); ++f) {
+    for (int still = 0; still < 2; ++still) {
+      report += absl::StrFormat("| %s | %s |", kFitFamilies[f], still ? "stationary" : "moving");
+      for (size_t g = 0; g < kFitFamilies.size(); ++g) {
+        report += " " +
+                  Metres(ScoreModes(samples[f][still], fitted[g][still],
+                                    static_cast<size_t>(args.k), horizon_s)
+                             .mean_min_fde) +
+                  " |";
+      }
+      report += "\n";
+    }
+  }
+  report += "\nFitted modes (heading offset, speed scale, start speed m/s, probability):\n\n```\n" +
+            cpp + "```\n";
+  std::cout << report;
+  const auto out = std::filesystem::path(args.out);
+  std::filesystem::create_directories(out);
+  std::ofstream(out / "fit.md") << report;
+  std::ofstream(out / "kinematic_modes.inc") << cpp;
+  std::fprintf(stderr, "wrote %s and %s\n", (out / "fit.md").c_str(),
+               (out / "kinematic_modes.inc").c_str());
+  return 0;
+}
+
 }  // namespace
 }  // namespace lanercnn::eval
 
@@ -300,7 +433,8 @@ int main(int argc, char** argv) {
   RunArgs run;
   auto* run_cmd = app.add_subcommand("run", "Evaluate a predictor and write a metrics table");
   run_cmd->add_option("--predictor", run.predictor,
-                      "constant_velocity, ctrv, lane_following or lanercnn")->required();
+                      "constant_velocity, ctrv, lane_following, kinematic_multimodal or lanercnn")
+      ->required();
   run_cmd->add_option("--weights", run.weights, "lanercnn: the .safetensors weights file");
   run_cmd->add_option("--random-weights", run.random_weights,
                       "lanercnn: seeded random weights instead of a file (pipeline checks only)");
@@ -332,6 +466,18 @@ int main(int argc, char** argv) {
   splits_cmd->add_option("--sources", sources, "Comma list of sources")->default_val(sources);
   splits_cmd->add_option("--out", out, "Output folder")->default_val(out);
 
+  FitArgs fit;
+  auto* fit_cmd = app.add_subcommand(
+      "fit-kinematic", "Fit kinematic_multimodal's modes on the train split and print them as C++");
+  fit_cmd->add_option("--data", fit.data, "Data folder laid out like shared/data")->default_val(fit.data);
+  fit_cmd->add_option("--sources", fit.sources, "Comma list of sources")->default_val(fit.sources);
+  fit_cmd->add_option("--splits", fit.splits, "Folder of split files (default: the committed split, built in)");
+  fit_cmd->add_option("--past", fit.past, "Past steps incl. the present")->default_val(20)->check(CLI::Range(1, 100));
+  fit_cmd->add_option("--future", fit.future, "Future steps")->default_val(30)->check(CLI::Range(1, 100));
+  fit_cmd->add_option("--stride", fit.stride, "Steps between window presents")->default_val(10)->check(CLI::Range(1, 1000));
+  fit_cmd->add_option("--k", fit.k, "Modes per set")->default_val(6)->check(CLI::Range(1, 6));
+  fit_cmd->add_option("--out", fit.out, "Folder for fit.md and kinematic_modes.inc")->default_val(fit.out);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -339,5 +485,6 @@ int main(int argc, char** argv) {
   }
   if (*run_cmd) return RunEvaluation(run, command_line);
   if (*splits_cmd) return WriteSplits(data, sources, out);
+  if (*fit_cmd) return FitKinematic(fit, command_line);
   return 2;
 }

@@ -1,6 +1,7 @@
 #include "lanercnn/model/kinematics.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numbers>
 #include <optional>
@@ -196,6 +197,128 @@ std::vector<Point2> CtrvRollout(const MotionState& m, int steps, double dt) {
     const double chord = m.speed_along_heading * t * Sinc(half);
     out[k] = {m.position.x + chord * std::cos(m.heading + half),
               m.position.y + chord * std::sin(m.heading + half)};
+  }
+  return out;
+}
+
+// ---- Multi-modal kinematic forecaster ------------------------------------------
+
+namespace {
+
+constexpr double Deg(double degrees) { return degrees * std::numbers::pi / 180.0; }
+
+// Fitted on the train split of SinD and the Argoverse 2 samples (every fully
+// observed target, 2 s past, 3 s future): from a grid of (heading offset,
+// speed scale, start speed) modes, constant velocity plus the five that
+// greedy selection and then single swaps find to minimise the mean min-FDE6
+// over the group's train targets; probability = how often the mode is the
+// best of the six there (add-one smoothed), and the rows are sorted by it.
+// Written by (eval/src/kinematic_fit.h; the fit's numbers are in
+// docs/evaluation.md, "Multi-modal kinematic"):
+//   lanercnn-eval fit-kinematic --sources sind,argoverse2
+// Each row: {heading offset, speed scale, start speed m/s, probability}.
+constexpr std::array<KinematicMode, 6> kPedestrianMovingModes = {{
+    {Deg(0), 1, 0, 0.302336},
+    {Deg(-5), 1, 0, 0.234329},
+    {Deg(5), 1, 0, 0.229302},
+    {Deg(15), 1, 0, 0.100532},
+    {Deg(-15), 1, 0, 0.093732},
+    {Deg(0), 0.5, 0, 0.039769},
+}};
+constexpr std::array<KinematicMode, 6> kPedestrianStationaryModes = {{
+    {Deg(0), 1, 0, 0.788045},
+    {Deg(0), 0, 0, 0.134087},
+    {Deg(0), 1, 0.25, 0.028756},
+    {Deg(-60), 1, 0.25, 0.019709},
+    {Deg(0), 0, 1, 0.018417},
+    {Deg(90), 0, 0.5, 0.010985},
+}};
+constexpr std::array<KinematicMode, 6> kCyclistMovingModes = {{
+    {Deg(0), 1, 0, 0.278319},
+    {Deg(-5), 1, 0, 0.251844},
+    {Deg(5), 1, 0, 0.183351},
+    {Deg(-20), 1, 0, 0.108008},
+    {Deg(15), 1, 0, 0.100764},
+    {Deg(0), 1.2, 0, 0.077713},
+}};
+constexpr std::array<KinematicMode, 6> kCyclistStationaryModes = {{
+    {Deg(0), 1, 0, 0.513158},
+    {Deg(0), 0, 0, 0.303043},
+    {Deg(0), 1, 0.75, 0.066201},
+    {Deg(0), 1, 1.25, 0.049342},
+    {Deg(0), 0, 2, 0.046053},
+    {Deg(0), 0, 3, 0.022204},
+}};
+constexpr std::array<KinematicMode, 6> kOtherMovingModes = {{
+    {Deg(0), 1, 0, 0.378143},
+    {Deg(0), 1.2, 0, 0.187839},
+    {Deg(25), 1.1, 0, 0.128841},
+    {Deg(-25), 1, 0, 0.123747},
+    {Deg(0), 0.7, 0, 0.119392},
+    {Deg(0), 1.75, 0, 0.062038},
+}};
+constexpr std::array<KinematicMode, 6> kOtherStationaryModes = {{
+    {Deg(0), 1, 0, 0.843346},
+    {Deg(0), 0, 0, 0.126306},
+    {Deg(0), 1, 0.5, 0.012854},
+    {Deg(0), 1, 1, 0.007836},
+    {Deg(0), 1, 1.5, 0.007183},
+    {Deg(0), 0, 3, 0.002475},
+}};
+
+}  // namespace
+
+const KinematicModeSet& KinematicModeTable::For(input::ActorType type) const {
+  switch (type) {
+    case input::ActorType::kPedestrian:
+      return pedestrian;
+    case input::ActorType::kCyclist:
+      return cyclist;
+    default:
+      return other;
+  }
+}
+
+const KinematicModeTable& FittedKinematicModes() {
+  static const KinematicModeTable table{
+      {kPedestrianMovingModes, kPedestrianStationaryModes},
+      {kCyclistMovingModes, kCyclistStationaryModes},
+      {kOtherMovingModes, kOtherStationaryModes}};
+  return table;
+}
+
+Point2 KinematicModeVelocity(const MotionState& m, const KinematicMode& mode) {
+  const double bx = mode.speed_scale * m.vx + mode.start_speed_mps * std::cos(m.heading);
+  const double by = mode.speed_scale * m.vy + mode.start_speed_mps * std::sin(m.heading);
+  const double c = std::cos(mode.heading_offset_rad);
+  const double s = std::sin(mode.heading_offset_rad);
+  return {c * bx - s * by, s * bx + c * by};
+}
+
+std::vector<Point2> KinematicModeRollout(const MotionState& m, const KinematicMode& mode,
+                                         int steps, double dt) {
+  const Point2 v = KinematicModeVelocity(m, mode);
+  std::vector<Point2> out(static_cast<size_t>(std::max(steps, 0)));
+  for (int k = 0; k < steps; ++k) {
+    const double t = (k + 1) * dt;
+    out[k] = {m.position.x + v.x * t, m.position.y + v.y * t};
+  }
+  return out;
+}
+
+std::vector<KinematicForecastMode> MultiModalKinematicRollout(const MotionState& m,
+                                                              const KinematicModeSet& set,
+                                                              int num_modes, int steps,
+                                                              double dt) {
+  const std::span<const KinematicMode> modes = m.stationary ? set.stationary : set.moving;
+  const size_t n = std::min(modes.size(), static_cast<size_t>(std::max(num_modes, 0)));
+  double total = 0.0;
+  for (size_t i = 0; i < n; ++i) total += std::max(modes[i].probability, 0.0);
+  std::vector<KinematicForecastMode> out(n);
+  for (size_t i = 0; i < n; ++i) {
+    out[i].positions = KinematicModeRollout(m, modes[i], steps, dt);
+    out[i].probability = total > 0.0 ? std::max(modes[i].probability, 0.0) / total
+                                     : 1.0 / static_cast<double>(n);
   }
   return out;
 }

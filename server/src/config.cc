@@ -83,8 +83,8 @@ absl::Status ReadActorTypes(const Json& j, const std::string& path, ForecastPoli
 absl::Status ReadKinematicForecasts(const Json& j, const std::string& path, ForecastPolicy& p) {
   if (!j.is_object()) {
     return JsonFieldError(kWhat, path,
-                          "must be an object of actor type name -> \"constant_velocity\" or "
-                          "\"ctrv\"");
+                          "must be an object of actor type name -> \"constant_velocity\", "
+                          "\"ctrv\" or \"kinematic_multimodal\"");
   }
   std::vector<KinematicForecast> forecasts;
   for (const auto& [type_name, forecaster] : j.items()) {
@@ -194,9 +194,12 @@ absl::Status ParseForecastMethod(std::string_view name, v1::ForecastMethod& out)
     out = v1::FORECAST_METHOD_CONSTANT_VELOCITY;
   } else if (upper == "FORECAST_METHOD_CTRV") {
     out = v1::FORECAST_METHOD_CTRV;
+  } else if (upper == "FORECAST_METHOD_KINEMATIC_MULTIMODAL") {
+    out = v1::FORECAST_METHOD_KINEMATIC_MULTIMODAL;
   } else {
     return absl::InvalidArgumentError(absl::StrFormat(
-        "unknown kinematic forecaster '%s' (constant_velocity or ctrv)", name));
+        "unknown kinematic forecaster '%s' (constant_velocity, ctrv or kinematic_multimodal)",
+        name));
   }
   return absl::OkStatus();
 }

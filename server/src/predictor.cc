@@ -249,23 +249,35 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
                             absl::StrFormat("no motion state: %s", motion.status().message())});
       continue;
     }
-    const std::vector<mapdb::Point2> path =
-        k.method == v1::FORECAST_METHOD_CTRV
-            ? model::CtrvRollout(*motion, mc.future_steps, mc.dt)
-            : model::ConstantVelocityRollout(*motion, mc.future_steps, mc.dt);
+    const input::WindowTrack& track = scene.window.tracks[k.track];
+    // (positions, probability) per mode, best first.
+    std::vector<model::KinematicForecastMode> paths;
+    if (k.method == v1::FORECAST_METHOD_KINEMATIC_MULTIMODAL) {
+      paths = model::MultiModalKinematicRollout(*motion,
+                                                model::FittedKinematicModes().For(track.type),
+                                                num_modes, mc.future_steps, mc.dt);
+    } else {
+      paths.push_back({k.method == v1::FORECAST_METHOD_CTRV
+                           ? model::CtrvRollout(*motion, mc.future_steps, mc.dt)
+                           : model::ConstantVelocityRollout(*motion, mc.future_steps, mc.dt),
+                       1.0});
+    }
     model::ActorForecast f;
     f.track_index = k.track;
-    model::ModeForecast mode;
-    mode.probability = 1.0;
-    for (const mapdb::Point2& p : path) mode.positions.emplace_back(p.x, p.y);
-    mode.headings = model::WaypointHeadings(scene.window.present(scene.window.tracks[k.track]),
-                                            mode.positions);
-    if (!AllFinite(mode)) {
+    bool finite = !paths.empty();
+    for (const model::KinematicForecastMode& path : paths) {
+      model::ModeForecast mode;
+      mode.probability = path.probability;
+      for (const mapdb::Point2& p : path.positions) mode.positions.emplace_back(p.x, p.y);
+      mode.headings = model::WaypointHeadings(scene.window.present(track), mode.positions);
+      finite = finite && AllFinite(mode);
+      f.modes.push_back(std::move(mode));
+    }
+    if (!finite) {
       late_skips.push_back({actor, v1::FORECAST_SKIP_REASON_INTERNAL_ERROR,
                             "the kinematic forecast has non-finite values"});
       continue;
     }
-    f.modes.push_back(std::move(mode));
     kinematic.push_back(std::move(f));
     forecast_of[actor] = &kinematic.back();
     method_of[actor] = k.method;
@@ -280,7 +292,8 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
       out->set_actor_id(actor.id());
       out->set_actor_type(actor.type());
       out->set_method(method_of[i]);
-      // The network's forecasts have at least num_modes modes; kinematic ones one.
+      // The network's forecasts have at least num_modes modes, the
+      // multi-modal kinematic ones min(num_modes, 6), the others one.
       const int modes = std::min(num_modes, static_cast<int>(f->modes.size()));
       double total = 0.0;
       for (int m = 0; m < modes; ++m) total += f->modes[m].probability;

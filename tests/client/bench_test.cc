@@ -1,6 +1,6 @@
 // Bench helpers: nearest-rank percentiles and the report formats (the load
 // generator itself runs against a real server in tests/e2e).
-#include "lanercnn/client/bench.h"
+#include "bench.h"
 
 #include <nlohmann/json.hpp>
 

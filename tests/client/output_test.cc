@@ -1,6 +1,6 @@
 // Output formats: the table names actors, modes and skip reasons; JSON and
 // GeoJSON parse and hold what they should.
-#include "lanercnn/client/output.h"
+#include "output.h"
 
 #include <nlohmann/json.hpp>
 

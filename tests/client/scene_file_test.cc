@@ -1,6 +1,6 @@
 // Scene files -> PredictRequest: our scene JSON, INTERACTION and Argoverse 1
 // CSV windows, the present time and history cut, and the errors.
-#include "lanercnn/client/scene_file.h"
+#include "scene_file.h"
 
 #include <cstdlib>
 

@@ -1,6 +1,6 @@
 // The SVG picture: well-formed, with lanes, histories and one path per mode,
 // text escaped, bounds around everything.
-#include "lanercnn/client/svg.h"
+#include "svg.h"
 
 #include "gtest/gtest.h"
 

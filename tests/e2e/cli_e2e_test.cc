@@ -66,7 +66,7 @@ TEST(CliE2E, ServerAndClientBinariesEndToEnd) {
   const std::string svg = (dir / "demo.svg").string();
   ASSERT_EQ(Sh(client + " predict " + DemoScenePath() + " --svg " + svg, &out), 0);
   EXPECT_NE(out.find("car-east"), std::string::npos) << out;
-  EXPECT_NE(out.find("pedestrian   constant_velocity"), std::string::npos) << out;
+  EXPECT_NE(out.find("pedestrian   kinematic_multimodal    1"), std::string::npos) << out;
   EXPECT_NE(Slurp(svg).find("<svg"), std::string::npos);
   ASSERT_EQ(Sh(client + " predict " + DemoScenePath() + " --format geojson --modes 2", &out), 0);
   EXPECT_NE(out.find("FeatureCollection"), std::string::npos);

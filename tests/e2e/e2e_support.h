@@ -11,7 +11,7 @@
 
 #include "gtest/gtest.h"
 #include "lanercnn/client/client.h"
-#include "lanercnn/client/scene_file.h"
+#include "scene_file.h"
 #include "lanercnn/server/logging.h"
 #include "lanercnn/server/server.h"
 #include "server/server_test_support.h"

@@ -70,9 +70,14 @@ TEST_F(PredictE2E, DemoSceneHasForecastsOfTheRightShape) {
     ASSERT_NE(actor, nullptr);
     EXPECT_EQ(f.actor_type(), actor->type());
     if (f.actor_type() == v1::ACTOR_TYPE_PEDESTRIAN) {
-      EXPECT_EQ(f.method(), v1::FORECAST_METHOD_CONSTANT_VELOCITY);
-      ASSERT_EQ(f.modes_size(), 1);
-      EXPECT_EQ(f.modes(0).probability(), 1.0);
+      // K straight lines, the likeliest constant velocity: walking north at
+      // its last velocity.
+      EXPECT_EQ(f.method(), v1::FORECAST_METHOD_KINEMATIC_MULTIMODAL);
+      ASSERT_EQ(f.modes_size(), 6);
+      const v1::ActorState& now = actor->states(actor->states_size() - 1);
+      EXPECT_NEAR(f.modes(0).waypoints(29).x(), now.x() + 3.0 * now.vx(), 1e-6);
+      EXPECT_NEAR(f.modes(0).waypoints(29).y(), now.y() + 3.0 * now.vy(), 1e-6);
+      EXPECT_GT(f.modes(0).probability(), f.modes(5).probability());
     } else {
       EXPECT_EQ(f.method(), v1::FORECAST_METHOD_LANERCNN);
       ASSERT_EQ(f.modes_size(), 6);

@@ -1,7 +1,8 @@
-// Tests of the baselines (constant velocity, CTRV, lane following): exactness
-// on hand-built windows where each model is exact, past-only behaviour,
-// fallbacks, lane following on a hand-made forked road, and the comparison on
-// real INTERACTION windows when the data is present.
+// Tests of the baselines (constant velocity, CTRV, lane following, the
+// multi-modal kinematic forecaster): exactness on hand-built windows where
+// each model is exact, past-only behaviour, fallbacks, lane following on a
+// hand-made forked road, and the comparisons on real INTERACTION, Argoverse 1
+// and SinD windows when the data is present.
 #include "baselines.h"
 
 #include <algorithm>
@@ -17,6 +18,7 @@
 #include <vector>
 
 #include "gtest/gtest.h"
+#include "lanercnn/eval/harness.h"
 #include "lanercnn/eval/predictor.h"
 #include "lanercnn/mapdb/file_io.h"
 #include "lanercnn/mapdb/importer.h"
@@ -150,7 +152,7 @@ void ExpectFollowsTruth(const Trajectory& mode, const input::Window& w, double t
 
 // ---- Factory and validation ------------------------------------------------
 
-TEST(BaselinesTest, FactoryKnowsTheThreeNames) {
+TEST(BaselinesTest, FactoryKnowsEveryName) {
   for (const std::string& name : BaselineNames()) {
     auto p = MakeBaseline(name);
     ASSERT_TRUE(p.ok()) << p.status();
@@ -305,6 +307,8 @@ TEST(BaselinesTest, StationaryTrackDoesNotMove) {
       for (GridState& s : w.tracks[0].steps) s.heading = jitter(rng);
     }
     for (const std::string& name : BaselineNames()) {
+      // Its other modes set a stopped actor going (KinematicMultiModalTest).
+      if (name == "kinematic_multimodal") continue;
       auto p = *MakeBaseline(name);
       const auto out = PredictAll(*p, w);
       ASSERT_EQ(out.size(), 1u);
@@ -565,6 +569,96 @@ Errors MinErrors(const MultiModalPrediction& p, const Trajectory& gt, size_t k) 
     }
   }
   return best;
+}
+
+// ---- Multi-modal kinematic -------------------------------------------------------
+
+// A table whose sets tell the types apart: pedestrians turn left, cyclists
+// right, everyone else stops; each with constant velocity second.
+constexpr model::KinematicMode kLeft[] = {{kPi / 2, 1.0, 0.0, 0.7}, {0.0, 1.0, 0.0, 0.3}};
+constexpr model::KinematicMode kRight[] = {{-kPi / 2, 1.0, 0.0, 0.6}, {0.0, 1.0, 0.0, 0.4}};
+constexpr model::KinematicMode kStop[] = {{0.0, 0.0, 0.0, 0.9}, {0.0, 1.0, 0.0, 0.1}};
+const model::KinematicModeTable kByType{{kLeft, kStop}, {kRight, kStop}, {kStop, kStop}};
+
+TEST(KinematicMultiModalTest, EachTypeGetsItsOwnModesBestFirst) {
+  input::WindowTrack ped = StraightTrack({0, 0}, {1.0, 0.0});
+  ped.type = input::ActorType::kPedestrian;
+  input::WindowTrack bike = StraightTrack({10, 0}, {4.0, 0.0});
+  bike.type = input::ActorType::kCyclist;
+  input::WindowTrack car = StraightTrack({20, 0}, {8.0, 0.0});  // A vehicle: "other".
+  const input::Window w = MakeWindow({ped, bike, car});
+  KinematicMultiModalPredictor p({}, kByType);
+  const auto out = PredictAll(p, w);
+  ASSERT_EQ(out.size(), 3u);
+  for (const MultiModalPrediction& m : out) {
+    ASSERT_EQ(m.modes.size(), 2u);
+    EXPECT_GT(m.probabilities[0], m.probabilities[1]);
+  }
+  EXPECT_DOUBLE_EQ(out[0].probabilities[0], 0.7);
+  EXPECT_NEAR(out[0].modes[0].back().x, 0.0, 1e-12);  // 3 s north at 1 m/s.
+  EXPECT_NEAR(out[0].modes[0].back().y, 3.0, 1e-12);
+  EXPECT_NEAR(out[1].modes[0].back().y, -12.0, 1e-12);  // 3 s south at 4 m/s.
+  for (const Point2& q : out[2].modes[0]) EXPECT_EQ(q, (Point2{20, 0}));
+  // The constant-velocity mode is constant velocity's forecast, bit for bit.
+  ConstantVelocityPredictor cv;
+  const auto cv_out = PredictAll(cv, w);
+  for (size_t i = 0; i < out.size(); ++i) EXPECT_EQ(out[i].modes[1], cv_out[i].modes[0]) << i;
+  // K = 1: the likeliest mode alone, with probability 1.
+  const auto one = PredictAll(p, w, nullptr, 1);
+  ASSERT_EQ(one[0].modes.size(), 1u);
+  EXPECT_EQ(one[0].probabilities[0], 1.0);
+  EXPECT_EQ(one[0].modes[0], out[0].modes[0]);
+}
+
+TEST(KinematicMultiModalTest, FittedModesGiveSixDistinctFuturesWithConstantVelocityFirst) {
+  // The fitted sets' likeliest mode is constant velocity (the fit found it
+  // best most often for every type), so K = 1 is constant velocity's forecast.
+  for (input::ActorType type : {input::ActorType::kPedestrian, input::ActorType::kCyclist}) {
+    for (Point2 v : {Point2{1.3, 0.4}, Point2{0.2, 0.1}}) {  // Walking; standing.
+      input::WindowTrack t = StraightTrack({2, 3}, v);
+      t.type = type;
+      const input::Window w = MakeWindow({t});
+      KinematicMultiModalPredictor p;
+      ConstantVelocityPredictor cv;
+      const auto out = PredictAll(p, w);
+      const auto cv_out = PredictAll(cv, w);
+      ASSERT_EQ(out.size(), 1u);
+      ASSERT_EQ(out[0].modes.size(), 6u);
+      EXPECT_EQ(out[0].modes[0], cv_out[0].modes[0]);
+      for (size_t a = 0; a < 6; ++a) {
+        if (a > 0) {
+          EXPECT_LE(out[0].probabilities[a], out[0].probabilities[a - 1]);
+        }
+        for (size_t b = a + 1; b < 6; ++b) EXPECT_NE(out[0].modes[a], out[0].modes[b]) << a << b;
+      }
+    }
+  }
+}
+
+TEST(KinematicMultiModalTest, AWalkerVeeringOffItsHeadingIsCloserThanConstantVelocity) {
+  // At 1.4 m/s, the future turned 15 degrees left of the past: a fitted mode
+  // turns that way, so the best of six lands nearer than constant velocity.
+  const double turn = 15.0 * kPi / 180.0;
+  input::WindowTrack t = MakeTrack(
+      "veer",
+      [&](double time) {
+        return time <= 0 ? Point2{1.4 * time, 0.0}
+                         : Point2{1.4 * time * std::cos(turn), 1.4 * time * std::sin(turn)};
+      },
+      [&](double time) {
+        return time <= 0 ? Point2{1.4, 0.0} : Point2{1.4 * std::cos(turn), 1.4 * std::sin(turn)};
+      },
+      [&](double time) { return time <= 0 ? 0.0 : turn; }, Fields{});
+  t.type = input::ActorType::kPedestrian;
+  const input::Window w = MakeWindow({t});
+  KinematicMultiModalPredictor p;
+  ConstantVelocityPredictor cv;
+  Trajectory gt;
+  for (int k = 0; k < kFuture; ++k) gt.push_back(Truth(w, k));
+  const double fde6 = MinErrors(PredictAll(p, w)[0], gt, 6).min_fde;
+  const double fde_cv = MinErrors(PredictAll(cv, w)[0], gt, 1).min_fde;
+  EXPECT_NEAR(fde_cv, 2.0 * 4.2 * std::sin(turn / 2), 1e-9);
+  EXPECT_LT(fde6, 0.5 * fde_cv);
 }
 
 class InteractionBaselinesTest : public ::testing::Test {
@@ -870,6 +964,42 @@ TEST_F(InteractionBaselinesTest, DISABLED_ParameterComparison) {
   RunLaneFollowingSweep();
 }
 
+// SinD's val split through the harness, every fully observed actor a target:
+// the fitted modes beat constant velocity at K = 6 for pedestrians and
+// cyclists, and are constant velocity at K = 1.
+TEST(KinematicMultiModalTest, BeatsConstantVelocityAtSixOnSindVal) {
+  LANERCNN_REQUIRE_DATA("commonroad_sind");
+  EvaluationOptions o;
+  o.data_dir = lanercnn::testing::DataDir();
+  o.sources = {scenes::Source::kCommonRoadSind};
+  o.split = scenes::Split::kVal;
+  o.windows.targets = scenes::TargetRule::kAllFullyObserved;
+  ConstantVelocityPredictor cv;
+  KinematicMultiModalPredictor km;
+  auto a = Evaluate(cv, o);
+  auto b = Evaluate(km, o);
+  ASSERT_TRUE(a.ok()) << a.status();
+  ASSERT_TRUE(b.ok()) << b.status();
+  auto row = [](const EvaluationResult& r, const std::string& type) {
+    for (const MetricsRow& row : r.by_actor_type.Rows()) {
+      if (row.name == type) return row;
+    }
+    return MetricsRow{};
+  };
+  for (const std::string type : {"pedestrian", "cyclist"}) {
+    const MetricsRow c = row(*a, type), k = row(*b, type);
+    ASSERT_GE(c.targets, 1000u) << type;
+    ASSERT_EQ(k.targets, c.targets);
+    ASSERT_EQ(c.by_k.size(), 2u);
+    ASSERT_EQ(k.by_k.size(), 2u);
+    std::printf("%s, %zu targets: minFDE6 %.3f (constant velocity %.3f), MR6 %.3f (%.3f)\n",
+                type.c_str(), c.targets, k.by_k[1].min_fde, c.by_k[1].min_fde,
+                k.by_k[1].miss_rate, c.by_k[1].miss_rate);
+    EXPECT_LT(k.by_k[1].min_fde, 0.8 * c.by_k[1].min_fde) << type;
+    EXPECT_LE(k.by_k[1].miss_rate, c.by_k[1].miss_rate) << type;
+    EXPECT_DOUBLE_EQ(k.by_k[0].min_fde, c.by_k[0].min_fde) << type;
+  }
+}
+
 }  // namespace
 }  // namespace lanercnn::eval
-

@@ -51,6 +51,13 @@ TEST(Config, JsonKeysApplyNestedAndFlat) {
 
 TEST(Config, KinematicForecastsReplaceTheDefaultTable) {
   ServerConfig c;
+  std::map<v1::ActorType, v1::ForecastMethod> defaults;
+  for (const KinematicForecast& f : c.forecast_policy.kinematic_forecasts) defaults[f.type] = f.method;
+  // What measured best per type on val (docs/server.md, "Forecast policy").
+  EXPECT_EQ(defaults, (std::map<v1::ActorType, v1::ForecastMethod>{
+                          {v1::ACTOR_TYPE_PEDESTRIAN, v1::FORECAST_METHOD_KINEMATIC_MULTIMODAL},
+                          {v1::ACTOR_TYPE_CYCLIST, v1::FORECAST_METHOD_KINEMATIC_MULTIMODAL},
+                          {v1::ACTOR_TYPE_MOTORCYCLIST, v1::FORECAST_METHOD_CTRV}}));
   EXPECT_EQ(c.forecast_policy.kinematic_forecasts.size(), 3u);
   ASSERT_TRUE(ParseConfigJson(
                   R"({"forecast_policy": {"kinematic_forecasts": {"pedestrian": "ctrv",
@@ -64,6 +71,16 @@ TEST(Config, KinematicForecastsReplaceTheDefaultTable) {
   EXPECT_EQ(by_type.at(v1::ACTOR_TYPE_UNKNOWN), v1::FORECAST_METHOD_CONSTANT_VELOCITY);
   const v1::ForecastPolicy p = ToProto(c.forecast_policy);
   ASSERT_EQ(p.kinematic_forecasts_size(), 2);
+  for (const std::string name : {"kinematic_multimodal", "FORECAST_METHOD_KINEMATIC_MULTIMODAL"}) {
+    ASSERT_TRUE(ParseConfigJson(R"({"forecast_policy": {"kinematic_forecasts": {"motorcyclist": ")" +
+                                    name + R"("}}})",
+                                c)
+                    .ok())
+        << name;
+    ASSERT_EQ(c.forecast_policy.kinematic_forecasts.size(), 1u);
+    EXPECT_EQ(c.forecast_policy.kinematic_forecasts[0].method,
+              v1::FORECAST_METHOD_KINEMATIC_MULTIMODAL);
+  }
   auto message = [&](const char* json) { return std::string(ParseConfigJson(json, c).message()); };
   EXPECT_NE(message(R"({"forecast_policy": {"kinematic_forecasts": {"pedestrian": "lanercnn"}}})")
                 .find(R"("forecast_policy.kinematic_forecasts.pedestrian" is not valid: unknown )"

@@ -1,10 +1,11 @@
 // Predictor: the pipeline without gRPC — a forecast of the right shape,
-// region reuse, and each early exit (deadline, cancellation, unknown map,
+// region reuse, the kinematic forecasts of pedestrians, and each early exit (deadline, cancellation, unknown map,
 // pinned version, far off the map, off the lanes).
 #include "lanercnn/server/predictor.h"
 
 #include <atomic>
 #include <cmath>
+#include <numbers>
 #include <thread>
 #include <vector>
 
@@ -86,6 +87,61 @@ TEST_F(PredictorTest, ForecastsHaveKModesOf30WaypointsSummingToOne) {
   EXPECT_TRUE(trace2.region_cache_hit);
   EXPECT_DOUBLE_EQ(again.forecasts(0).modes(0).waypoints(29).x(),
                    out.forecasts(0).modes(0).waypoints(29).x());
+}
+
+TEST_F(PredictorTest, PedestriansGetKKinematicModesTheLikeliestConstantVelocity) {
+  v1::PredictRequest r = EastboundCar();
+  v1::Actor* ped = r.add_actors();
+  ped->set_id("ped");
+  ped->set_type(v1::ACTOR_TYPE_PEDESTRIAN);
+  for (int i = 0; i < 20; ++i) {  // Walking north at 1.2 m/s beside the road.
+    v1::ActorState* s = ped->add_states();
+    s->set_timestamp_us(100000 * i);
+    s->set_x(-13.0);
+    s->set_y(-10.0 + 0.12 * (i - 19));
+    s->set_vx(0.0);
+    s->set_vy(1.2);
+  }
+  r.set_num_modes(4);
+  auto ped_forecast = [&](const ServerConfig& config) {
+    Predictor predictor(config, *catalog_, *regions_, *models_);
+    v1::PredictResponse out;
+    PredictTrace trace;
+    EXPECT_TRUE(predictor.Validate(r).ok());
+    EXPECT_TRUE(predictor.Run(r, Context(), out, trace).ok());
+    for (const v1::ActorForecast& f : out.forecasts()) {
+      if (f.actor_id() == "ped") return f;
+    }
+    ADD_FAILURE() << "no pedestrian forecast";
+    return v1::ActorForecast{};
+  };
+  const v1::ActorForecast f = ped_forecast(config_);  // The default policy.
+  EXPECT_EQ(f.method(), v1::FORECAST_METHOD_KINEMATIC_MULTIMODAL);
+  ASSERT_EQ(f.modes_size(), 4);
+  double sum = 0;
+  for (int m = 0; m < 4; ++m) {
+    sum += f.modes(m).probability();
+    ASSERT_EQ(f.modes(m).waypoints_size(), 30);
+    if (m > 0) {
+      EXPECT_LE(f.modes(m).probability(), f.modes(m - 1).probability());
+      EXPECT_NE(f.modes(m).waypoints(29).x(), f.modes(m - 1).waypoints(29).x()) << m;
+    }
+  }
+  EXPECT_NEAR(sum, 1.0, 1e-9);
+  EXPECT_NEAR(f.modes(0).waypoints(29).x(), -13.0, 1e-9);
+  EXPECT_NEAR(f.modes(0).waypoints(29).y(), -10.0 + 3.6, 1e-9);
+  EXPECT_NEAR(f.modes(0).waypoints(29).heading(), std::numbers::pi / 2, 1e-9);
+
+  // Named in the config, constant velocity gives that one mode alone.
+  ServerConfig cv = config_;
+  for (KinematicForecast& k : cv.forecast_policy.kinematic_forecasts) {
+    if (k.type == v1::ACTOR_TYPE_PEDESTRIAN) k.method = v1::FORECAST_METHOD_CONSTANT_VELOCITY;
+  }
+  const v1::ActorForecast one = ped_forecast(cv);
+  EXPECT_EQ(one.method(), v1::FORECAST_METHOD_CONSTANT_VELOCITY);
+  ASSERT_EQ(one.modes_size(), 1);
+  EXPECT_EQ(one.modes(0).probability(), 1.0);
+  EXPECT_EQ(one.modes(0).waypoints(29).y(), f.modes(0).waypoints(29).y());
 }
 
 TEST_F(PredictorTest, ALaneRoiSmallerThanThePolicyMinimumIsSkippedWithItsSize) {

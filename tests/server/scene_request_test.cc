@@ -126,10 +126,11 @@ TEST(SceneRequest, RoadUsersOffTheLaneGraphGoToTheirKinematicForecaster) {
   EXPECT_EQ(s.actor_of_track[s.targets[0]], 1);
   ASSERT_EQ(s.kinematic_targets.size(), 3u);
   EXPECT_EQ(s.actor_of_track[s.kinematic_targets[0].track], 0);
-  EXPECT_EQ(s.kinematic_targets[0].method, v1::FORECAST_METHOD_CONSTANT_VELOCITY);
+  EXPECT_EQ(s.kinematic_targets[0].method, v1::FORECAST_METHOD_KINEMATIC_MULTIMODAL);
   EXPECT_EQ(s.actor_of_track[s.kinematic_targets[1].track], 2);
   EXPECT_EQ(s.kinematic_targets[1].method, v1::FORECAST_METHOD_CTRV);
   EXPECT_EQ(s.actor_of_track[s.kinematic_targets[2].track], 3);
+  EXPECT_EQ(s.kinematic_targets[2].method, v1::FORECAST_METHOD_KINEMATIC_MULTIMODAL);
   std::map<int, v1::ForecastSkipReason> reasons;
   for (const SkipDecision& d : s.skipped) reasons[d.actor] = d.reason;
   EXPECT_EQ(reasons.at(4), v1::FORECAST_SKIP_REASON_ACTOR_TYPE_NOT_FORECAST);

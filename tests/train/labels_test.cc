@@ -11,7 +11,7 @@
 #include "lanercnn/train/labels.h"
 #include "lanercnn/train/loss.h"
 #include "lanercnn/train/sample.h"
-#include "lanercnn/train/sample_cache.h"
+#include "sample_cache.h"
 #include "train/train_test_support.h"
 
 namespace lanercnn::train {

@@ -1,6 +1,6 @@
 // NativeAdam: torch.optim.Adam's update on the engine's tensors, and the
 // global-norm gradient clip.
-#include "lanercnn/train/native_adam.h"
+#include "native_adam.h"
 
 #include <cmath>
 

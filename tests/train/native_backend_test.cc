@@ -1,13 +1,13 @@
 // The native training backend: its initial weights, its steps, and its
 // checkpoints (written, read back, refused when they do not fit).
-#include "lanercnn/train/native_backend.h"
+#include "native_backend.h"
 
 #include <cmath>
 #include <filesystem>
 
 #include "gtest/gtest.h"
 #include "lanercnn/model/safetensors.h"
-#include "lanercnn/train/initial_weights.h"
+#include "initial_weights.h"
 #include "train/train_test_support.h"
 
 namespace lanercnn::train {

@@ -7,7 +7,7 @@
 #include <random>
 
 #include "gtest/gtest.h"
-#include "lanercnn/train/native_adam.h"
+#include "native_adam.h"
 #include "train/train_test_support.h"
 
 namespace lanercnn::train {

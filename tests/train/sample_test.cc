@@ -5,7 +5,7 @@
 
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
-#include "lanercnn/train/sample_cache.h"
+#include "sample_cache.h"
 #include "train/train_test_support.h"
 
 namespace lanercnn::train {

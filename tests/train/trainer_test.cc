@@ -1,7 +1,7 @@
 // The training loop on the native backend: configs, a run stopped and
 // resumed against one run straight through, validation and its log, and the
 // backends a build offers.
-#include "lanercnn/train/trainer.h"
+#include "trainer.h"
 
 #include <algorithm>
 #include <filesystem>
@@ -12,7 +12,7 @@
 #include "lanercnn/model/engine.h"
 #include "lanercnn/model/safetensors.h"
 #include "lanercnn/scenes/dataset.h"
-#include "lanercnn/train/train_config.h"
+#include "train_config.h"
 #include "test_support.h"
 
 namespace lanercnn::train {

@@ -13,7 +13,7 @@
 #include "lanercnn/model/engine.h"
 #include "lanercnn/model/network.h"
 #include "lanercnn/train/native_step.h"
-#include "lanercnn/train/objective.h"
+#include "objective.h"
 #include "lanercnn/train/scene_tensors.h"
 #include "lanercnn/train/torch_network.h"
 #include "train/train_test_support.h"

@@ -1,4 +1,4 @@
-#include "lanercnn/train/adam.h"
+#include "adam.h"
 
 #include <cmath>
 

@@ -1,11 +1,11 @@
-#include "lanercnn/train/checkpoint.h"
+#include "checkpoint.h"
 
 #include <vector>
 
 #include <torch/torch.h>
 
 #include "absl/strings/str_format.h"
-#include "lanercnn/train/native_backend.h"
+#include "native_backend.h"
 
 namespace lanercnn::train {
 namespace {

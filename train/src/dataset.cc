@@ -1,4 +1,4 @@
-#include "lanercnn/train/dataset.h"
+#include "dataset.h"
 
 #include <algorithm>
 #include <atomic>

@@ -1,4 +1,4 @@
-#include "lanercnn/train/epoch_order.h"
+#include "epoch_order.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "lanercnn/train/initial_weights.h"
+#include "initial_weights.h"
 
 #include <cmath>
 #include <map>

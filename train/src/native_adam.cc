@@ -1,4 +1,4 @@
-#include "lanercnn/train/native_adam.h"
+#include "native_adam.h"
 
 #include <cmath>
 #include <vector>
@@ -16,7 +16,7 @@ Eigen::Index Size(const model::ParamRef& p) {
 
 }  // namespace
 
-NativeAdam::NativeAdam(const model::NetworkWeights& weights, NativeAdamOptions options)
+NativeAdam::NativeAdam(const model::NetworkWeights& weights, AdamOptions options)
     : options_(options), m_(model::ZerosLike(weights)), v_(model::ZerosLike(weights)) {}
 
 double NativeAdam::ClipGradNorm(model::NetworkWeights& grads, double max_norm) {

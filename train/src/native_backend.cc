@@ -1,4 +1,4 @@
-#include "lanercnn/train/native_backend.h"
+#include "native_backend.h"
 
 #include <cmath>
 #include <cstring>
@@ -8,8 +8,8 @@
 
 #include "absl/strings/str_format.h"
 #include "lanercnn/model/safetensors.h"
-#include "lanercnn/train/initial_weights.h"
-#include "lanercnn/train/native_adam.h"
+#include "initial_weights.h"
+#include "native_adam.h"
 #include "lanercnn/train/native_step.h"
 
 namespace lanercnn::train {

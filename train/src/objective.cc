@@ -1,4 +1,4 @@
-#include "lanercnn/train/objective.h"
+#include "objective.h"
 
 #include <algorithm>
 #include <cmath>

@@ -4,7 +4,7 @@
 #include <cmath>
 
 #include "lanercnn/scenes/selection.h"
-#include "lanercnn/train/epoch_order.h"
+#include "epoch_order.h"
 
 namespace lanercnn::train {
 namespace {

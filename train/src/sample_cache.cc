@@ -1,4 +1,4 @@
-#include "lanercnn/train/sample_cache.h"
+#include "sample_cache.h"
 
 #include <unistd.h>
 

@@ -1,4 +1,4 @@
-#include "lanercnn/train/torch_backend.h"
+#include "torch_backend.h"
 
 #include <cmath>
 #include <fstream>
@@ -7,9 +7,9 @@
 #include <torch/torch.h>
 
 #include "absl/strings/str_format.h"
-#include "lanercnn/train/adam.h"
-#include "lanercnn/train/checkpoint.h"
-#include "lanercnn/train/objective.h"
+#include "adam.h"
+#include "checkpoint.h"
+#include "objective.h"
 #include "lanercnn/train/torch_network.h"
 
 namespace lanercnn::train {

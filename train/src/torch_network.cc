@@ -9,7 +9,7 @@
 
 #include "absl/strings/str_format.h"
 #include "lanercnn/model/safetensors.h"
-#include "lanercnn/train/initial_weights.h"
+#include "initial_weights.h"
 
 namespace lanercnn::train {
 namespace {

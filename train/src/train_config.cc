@@ -1,4 +1,4 @@
-#include "lanercnn/train/train_config.h"
+#include "train_config.h"
 
 #include <cmath>
 

@@ -1,4 +1,4 @@
-#include "lanercnn/train/trainer.h"
+#include "trainer.h"
 
 #include <atomic>
 #include <chrono>
@@ -12,10 +12,10 @@
 
 #include "absl/strings/str_format.h"
 #include "lanercnn/base/data_path.h"
-#include "lanercnn/train/dataset.h"
-#include "lanercnn/train/epoch_order.h"
-#include "lanercnn/train/native_backend.h"
-#include "lanercnn/train/validation.h"
+#include "dataset.h"
+#include "epoch_order.h"
+#include "native_backend.h"
+#include "validation.h"
 
 namespace lanercnn::train {
 namespace {

@@ -1,4 +1,4 @@
-#include "lanercnn/train/trainer_state.h"
+#include "trainer_state.h"
 
 #include <cmath>
 

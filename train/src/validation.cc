@@ -1,4 +1,4 @@
-#include "lanercnn/train/validation.h"
+#include "validation.h"
 
 #include <chrono>
 #include <cmath>

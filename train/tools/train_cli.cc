@@ -23,12 +23,12 @@
 #include "CLI/CLI.hpp"
 #include "absl/strings/str_format.h"
 #include "lanercnn/model/network.h"
-#include "lanercnn/train/dataset.h"
-#include "lanercnn/train/train_config.h"
-#include "lanercnn/train/trainer.h"
-#include "lanercnn/train/validation.h"
+#include "dataset.h"
+#include "train_config.h"
+#include "trainer.h"
+#include "validation.h"
 #ifdef LANERCNN_HAVE_TORCH_BACKEND
-#include "lanercnn/train/torch_backend.h"
+#include "torch_backend.h"
 #endif
 
 namespace {

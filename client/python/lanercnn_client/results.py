@@ -22,10 +22,13 @@ class ForecastMethod(enum.IntEnum):
     UNSPECIFIED = pb.FORECAST_METHOD_UNSPECIFIED
     #: The LaneRCNN network: K modes.
     LANERCNN = pb.FORECAST_METHOD_LANERCNN
-    #: Constant velocity (pedestrians, cyclists by default): one mode.
+    #: Constant velocity: one mode.
     CONSTANT_VELOCITY = pb.FORECAST_METHOD_CONSTANT_VELOCITY
     #: Constant turn rate and velocity (motorcyclists by default): one mode.
     CTRV = pb.FORECAST_METHOD_CTRV
+    #: Constant velocity and fitted variations of its heading and speed
+    #: (pedestrians, cyclists by default): K modes, the likeliest constant velocity.
+    KINEMATIC_MULTIMODAL = pb.FORECAST_METHOD_KINEMATIC_MULTIMODAL
 
 
 def _enum_suffix(enum_type: Any, value: int, prefix: str) -> str:
@@ -43,7 +46,7 @@ class ActorForecast:
 
     Attributes:
         actor_id, actor_type: from the request (type as the scene-JSON name).
-        method: the forecaster; kinematic methods give exactly one mode.
+        method: the forecaster; CONSTANT_VELOCITY and CTRV give exactly one mode.
         modes: (K, T, 2) float64 array of x, y in metres (map frame).
         probabilities: (K,) probabilities, decreasing, summing to 1.
         times: (T,) seconds after the reference time (0.1 ... 3.0).

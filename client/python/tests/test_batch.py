@@ -41,7 +41,7 @@ def test_batch_answers_every_scene_in_order_with_bad_scenes_inline(
     for i in (0, 3):
         prediction = results[i].result()
         assert prediction.request_id == f"item-{i}"
-        assert prediction.forecasts["ped-1"].method == ForecastMethod.CONSTANT_VELOCITY
+        assert prediction.forecasts["ped-1"].method == ForecastMethod.KINEMATIC_MULTIMODAL
 
 
 def test_batch_num_modes_and_empty_batch(client: Client, demo_scene: dict[str, Any]) -> None:

@@ -38,7 +38,7 @@ def test_demo_scene_shapes_probabilities_and_methods(client: Client, demo_scene:
         assert np.all(np.isfinite(forecast.modes))
         assert forecast.probabilities.sum() == pytest.approx(1.0, abs=1e-6)
         assert np.all(np.diff(forecast.probabilities) <= 1e-12), "modes sorted by probability"
-        if forecast.method == ForecastMethod.LANERCNN:
+        if forecast.method in (ForecastMethod.LANERCNN, ForecastMethod.KINEMATIC_MULTIMODAL):
             assert k == k_default
         else:
             assert k == 1
@@ -48,10 +48,9 @@ def test_demo_scene_shapes_probabilities_and_methods(client: Client, demo_scene:
         assert prediction.forecasts[vehicle].method == ForecastMethod.LANERCNN
     ped = prediction.forecasts["ped-1"]
     assert ped.actor_type == "pedestrian"
-    assert ped.method == ForecastMethod.CONSTANT_VELOCITY
-    assert ped.num_modes == 1
-    assert ped.probabilities[0] == pytest.approx(1.0)
-    # Constant velocity: the pedestrian walks north at its last velocity (vy = 1.2 m/s).
+    assert ped.method == ForecastMethod.KINEMATIC_MULTIMODAL
+    assert ped.num_modes == k_default
+    # Its likeliest mode is constant velocity: it walks north at its last velocity (vy = 1.2 m/s).
     last = demo_scene["actors"][_actor_ids(demo_scene).index("ped-1")]["states"][-1]
     end = ped.modes[0, -1]
     assert end[0] == pytest.approx(last["x"], abs=0.05)
@@ -62,7 +61,7 @@ def test_num_modes_and_targets(client: Client, demo_scene: dict[str, Any]) -> No
     prediction = client.predict(demo_scene, num_modes=2, targets=["car-east", "ped-1"])
     assert set(prediction.forecasts) == {"car-east", "ped-1"}
     assert prediction.forecasts["car-east"].num_modes == 2
-    assert prediction.forecasts["ped-1"].num_modes == 1
+    assert prediction.forecasts["ped-1"].num_modes == 2
     skipped = {s.actor_id: s.reason for s in prediction.skipped}
     assert skipped == {i: "NOT_REQUESTED" for i in _actor_ids(demo_scene) if i not in ("car-east", "ped-1")}
 

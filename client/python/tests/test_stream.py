@@ -57,7 +57,7 @@ def test_stream_answers_every_tick_in_order_with_bad_ticks_inline(
     for i in (0, 1, 3, 5):
         prediction = results[i].result()
         assert prediction.request_id == f"tick-{i}"
-        assert prediction.forecasts["ped-1"].method == ForecastMethod.CONSTANT_VELOCITY
+        assert prediction.forecasts["ped-1"].method == ForecastMethod.KINEMATIC_MULTIMODAL
         assert prediction.forecasts["car-east"].method == ForecastMethod.LANERCNN
         assert prediction.reference_time_us == round((demo_scene["actors"][0]["states"][-1]["t"] + 0.1 * i) * 1e6)
 

@@ -69,107 +69,46 @@ class JsonFields {
   JsonFields& Integer(std::string key, Int T::*member,
                       int64_t lo = static_cast<int64_t>(std::numeric_limits<Int>::min()),
                       int64_t hi = ClampedMax<Int>()) {
-    return IntegerAt<Int>(std::move(key), [member](auto& t) -> auto& { return t.*member; }, lo, hi);
+    return IntegerAt<Int>(std::move(key), MemberPlace(member), lo, hi);
   }
   // The same for the place `at` names, a generic lambda such as
   // [](auto& c) -> auto& { return c.loss.hardest_negatives; } (a member of a
   // member); it is called on T& to read and on const T& to write.
   template <typename Int, typename At>
   JsonFields& IntegerAt(std::string key, At at, int64_t lo, int64_t hi) {
-    const std::string what = what_;
-    return Custom(
-        std::move(key),
-        [what, at, lo, hi](const Json& j, const std::string& path, T& t) -> absl::Status {
-          auto v = ReadJsonInt(j, what, path, lo, hi);
-          if (!v.ok()) return v.status();
-          at(t) = static_cast<Int>(*v);
-          return absl::OkStatus();
-        },
-        [at](const T& t) { return Json(at(t)); });
+    return Scalar(std::move(key), at, IntReader(lo, hi));
   }
 
   JsonFields& Number(std::string key, double T::*member,
                      double lo = std::numeric_limits<double>::lowest(),
                      double hi = std::numeric_limits<double>::max()) {
-    return NumberAt(std::move(key), [member](auto& t) -> auto& { return t.*member; }, lo, hi);
+    return NumberAt(std::move(key), MemberPlace(member), lo, hi);
   }
   template <typename At>
   JsonFields& NumberAt(std::string key, At at, double lo, double hi) {
-    const std::string what = what_;
-    return Custom(
-        std::move(key),
-        [what, at, lo, hi](const Json& j, const std::string& path, T& t) -> absl::Status {
-          auto v = ReadJsonDouble(j, what, path, lo, hi);
-          if (!v.ok()) return v.status();
-          at(t) = *v;
-          return absl::OkStatus();
-        },
-        [at](const T& t) { return Json(at(t)); });
+    return Scalar(std::move(key), at,
+                  [lo, hi](const Json& j, std::string_view what, std::string_view path) {
+                    return ReadJsonDouble(j, what, path, lo, hi);
+                  });
   }
 
   JsonFields& Flag(std::string key, bool T::*member) {
-    const std::string what = what_;
-    return Custom(
-        std::move(key),
-        [what, member](const Json& j, const std::string& path, T& t) -> absl::Status {
-          auto v = ReadJsonBool(j, what, path);
-          if (!v.ok()) return v.status();
-          t.*member = *v;
-          return absl::OkStatus();
-        },
-        [member](const T& t) { return Json(t.*member); });
+    return Scalar(std::move(key), MemberPlace(member), &ReadJsonBool);
   }
 
   JsonFields& Text(std::string key, std::string T::*member) {
-    const std::string what = what_;
-    return Custom(
-        std::move(key),
-        [what, member](const Json& j, const std::string& path, T& t) -> absl::Status {
-          auto v = ReadJsonString(j, what, path);
-          if (!v.ok()) return v.status();
-          t.*member = *std::move(v);
-          return absl::OkStatus();
-        },
-        [member](const T& t) { return Json(t.*member); });
+    return Scalar(std::move(key), MemberPlace(member), &ReadJsonString);
   }
 
   // A list of strings (each entry checked as Text).
   JsonFields& TextList(std::string key, std::vector<std::string> T::*member) {
-    const std::string what = what_;
-    return Custom(
-        std::move(key),
-        [what, member](const Json& j, const std::string& path, T& t) -> absl::Status {
-          if (!j.is_array()) return JsonFieldError(what, path, "must be an array of strings");
-          std::vector<std::string> out;
-          for (size_t i = 0; i < j.size(); ++i) {
-            auto v = ReadJsonString(j[i], what, absl::StrFormat("%s[%d]", path, i));
-            if (!v.ok()) return v.status();
-            out.push_back(*std::move(v));
-          }
-          t.*member = std::move(out);
-          return absl::OkStatus();
-        },
-        [member](const T& t) { return Json(t.*member); });
+    return List(std::move(key), member, "strings", &ReadJsonString);
   }
 
   // A list of integers in [lo, hi].
   template <typename Int>
   JsonFields& IntegerList(std::string key, std::vector<Int> T::*member, int64_t lo, int64_t hi) {
-    const std::string what = what_;
-    return Custom(
-        std::move(key),
-        [what, member, lo, hi](const Json& j, const std::string& path, T& t) -> absl::Status {
-          if (!j.is_array()) return JsonFieldError(what, path, "must be an array of integers");
-          std::vector<Int> out;
-          for (size_t i = 0; i < j.size(); ++i) {
-            auto v = ReadJsonInt(j[i], what, absl::StrFormat("%s[%d]", path, i), lo, hi);
-            if (!v.ok()) return v.status();
-            out.push_back(static_cast<Int>(*v));
-          }
-          t.*member = std::move(out);
-          return absl::OkStatus();
-        },
-        [member](const T& t) { return Json(t.*member); });
+    return List(std::move(key), member, "integers", IntReader(lo, hi));
   }
 
   // A nested object read by its own fields (errors name "key.inner").
@@ -226,6 +165,58 @@ class JsonFields {
   }
 
  private:
+  // Every scalar binding: `read` checks the JSON value (naming `what` and the
+  // path in errors) and its result is stored, converted to the place's type.
+  template <typename At, typename Reader>
+  JsonFields& Scalar(std::string key, At at, Reader read) {
+    const std::string what = what_;
+    return Custom(
+        std::move(key),
+        [what, at, read](const Json& j, const std::string& path, T& t) -> absl::Status {
+          auto v = read(j, what, path);
+          if (!v.ok()) return v.status();
+          using Place = std::remove_reference_t<decltype(at(t))>;
+          at(t) = static_cast<Place>(*std::move(v));
+          return absl::OkStatus();
+        },
+        [at](const T& t) { return Json(at(t)); });
+  }
+
+  // Every list binding: an array whose entries each pass `read`, errors naming
+  // "key[i]"; `kind` names the entries when the value is not an array.
+  template <typename Elem, typename Reader>
+  JsonFields& List(std::string key, std::vector<Elem> T::*member, std::string_view kind,
+                   Reader read) {
+    const std::string what = what_;
+    const std::string not_array = absl::StrFormat("must be an array of %s", kind);
+    return Custom(
+        std::move(key),
+        [what, member, not_array, read](const Json& j, const std::string& path,
+                                        T& t) -> absl::Status {
+          if (!j.is_array()) return JsonFieldError(what, path, not_array);
+          std::vector<Elem> out;
+          for (size_t i = 0; i < j.size(); ++i) {
+            auto v = read(j[i], what, absl::StrFormat("%s[%d]", path, i));
+            if (!v.ok()) return v.status();
+            out.push_back(static_cast<Elem>(*std::move(v)));
+          }
+          t.*member = std::move(out);
+          return absl::OkStatus();
+        },
+        [member](const T& t) { return Json(t.*member); });
+  }
+
+  template <typename M>
+  static auto MemberPlace(M T::*member) {
+    return [member](auto& t) -> auto& { return t.*member; };
+  }
+
+  static auto IntReader(int64_t lo, int64_t hi) {
+    return [lo, hi](const Json& j, std::string_view what, std::string_view path) {
+      return ReadJsonInt(j, what, path, lo, hi);
+    };
+  }
+
   template <typename Int>
   static constexpr int64_t ClampedMax() {
     if constexpr (std::numeric_limits<Int>::max() > std::numeric_limits<int64_t>::max()) {

@@ -1,14 +1,17 @@
-// Kinematics: an actor's present motion state read off its past steps, and
-// the two kinematic rollouts every forecast is compared with — constant
-// velocity and constant turn rate and velocity (CTRV). The evaluator's
-// baselines and the server's forecasts of road users that the network does
-// not forecast (pedestrians, cyclists) are these functions.
+// Kinematics: an actor's present motion state read off its past steps, the
+// two kinematic rollouts every forecast is compared with — constant velocity
+// and constant turn rate and velocity (CTRV) — and a multi-modal forecaster
+// of straight-line variations of constant velocity with fixed, fitted
+// probabilities. The evaluator's baselines and the server's forecasts of road
+// users that the network does not forecast (pedestrians, cyclists) are these
+// functions.
 //
 // Reads only past steps (indices 0 .. past_steps - 1); rollouts are exactly
 // `steps` finite map-frame points at t = dt, 2 dt, ... when the state is finite.
 #ifndef LANERCNN_MODEL_KINEMATICS_H_
 #define LANERCNN_MODEL_KINEMATICS_H_
 
+#include <span>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -87,6 +90,64 @@ std::vector<mapdb::Point2> ConstantVelocityRollout(const MotionState& m, int ste
 // sin), the exact closed form, straight when w = 0. v is
 // MotionState::speed_along_heading (negative when reversing).
 std::vector<mapdb::Point2> CtrvRollout(const MotionState& m, int steps, double dt);
+
+// One mode of the multi-modal kinematic forecaster: a straight line at the
+// constant velocity
+//   R(heading_offset_rad) * (speed_scale * v + start_speed_mps * u),
+// v the present velocity and u the unit vector along MotionState::heading.
+// (0, 1, 0) is constant velocity and (0, 0, 0) stays put; start_speed_mps
+// sets a stopped actor going along its heading, which its (jitter) velocity
+// cannot. Straight lines, as in Schoeller et al. 2020 ("What the constant
+// velocity model can teach us about pedestrian motion prediction"): for
+// walkers and cyclists a perturbed heading beats a fitted turn rate.
+struct KinematicMode {
+  double heading_offset_rad = 0.0;  // Counter-clockwise.
+  double speed_scale = 1.0;
+  double start_speed_mps = 0.0;
+  double probability = 0.0;
+  bool operator==(const KinematicMode&) const = default;
+};
+
+// The modes of one kind of actor: a set for moving actors and one for
+// stationary ones (MotionState::stationary). Each fitted set is sorted by
+// decreasing probability, its probabilities are > 0 and sum to 1, and it
+// holds constant velocity, so its best mode is never farther from the truth
+// than constant velocity's forecast.
+struct KinematicModeSet {
+  std::span<const KinematicMode> moving;
+  std::span<const KinematicMode> stationary;
+};
+
+// The sets by actor type: pedestrians, cyclists, and every other type.
+struct KinematicModeTable {
+  KinematicModeSet pedestrian;
+  KinematicModeSet cyclist;
+  KinematicModeSet other;
+  const KinematicModeSet& For(input::ActorType type) const;
+};
+
+// The constants fitted on the train split (kinematics.cc says how).
+const KinematicModeTable& FittedKinematicModes();
+
+// The velocity of `mode` for the actor in state `m`.
+mapdb::Point2 KinematicModeVelocity(const MotionState& m, const KinematicMode& mode);
+
+// position + KinematicModeVelocity(m, mode) * t.
+std::vector<mapdb::Point2> KinematicModeRollout(const MotionState& m, const KinematicMode& mode,
+                                                int steps, double dt);
+
+struct KinematicForecastMode {
+  std::vector<mapdb::Point2> positions;
+  double probability = 0.0;
+};
+
+// The first min(num_modes, size) modes of `set.stationary` or `set.moving`
+// (by m.stationary), in the set's order, their probabilities divided by the
+// sum of the ones taken so they sum to 1 (uniform when that sum is not
+// positive). Empty when num_modes < 1 or the set is empty.
+std::vector<KinematicForecastMode> MultiModalKinematicRollout(const MotionState& m,
+                                                              const KinematicModeSet& set,
+                                                              int num_modes, int steps, double dt);
 
 }  // namespace lanercnn::model
 

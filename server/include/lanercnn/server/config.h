@@ -65,10 +65,11 @@ struct ForecastPolicy {
                                                      v1::ACTOR_TYPE_TRUCK};
   // Kinematically (a type also in forecast_actor_types goes to the network).
   // The defaults are the forecasters that measured best on the shared val
-  // splits per type (docs/server.md, "Forecast policy").
+  // splits per type (docs/server.md, "Forecast policy"): for pedestrians and
+  // cyclists the multi-modal one, whose likeliest mode is constant velocity.
   std::vector<KinematicForecast> kinematic_forecasts = {
-      {v1::ACTOR_TYPE_PEDESTRIAN, v1::FORECAST_METHOD_CONSTANT_VELOCITY},
-      {v1::ACTOR_TYPE_CYCLIST, v1::FORECAST_METHOD_CONSTANT_VELOCITY},
+      {v1::ACTOR_TYPE_PEDESTRIAN, v1::FORECAST_METHOD_KINEMATIC_MULTIMODAL},
+      {v1::ACTOR_TYPE_CYCLIST, v1::FORECAST_METHOD_KINEMATIC_MULTIMODAL},
       {v1::ACTOR_TYPE_MOTORCYCLIST, v1::FORECAST_METHOD_CTRV}};
   int min_history_states = 2;
   int max_state_age_ms = 150;
@@ -161,8 +162,8 @@ std::optional<double> CgroupCpuQuota(const std::optional<std::string>& cpu_max,
 // ActorType names as in the proto ("ACTOR_TYPE_VEHICLE"), also accepted
 // without the prefix in any case ("vehicle").
 absl::Status ParseActorType(std::string_view name, v1::ActorType& out);
-// The kinematic forecasters by name: "constant_velocity" or "ctrv" (also
-// "FORECAST_METHOD_CTRV"), any case.
+// The kinematic forecasters by name: "constant_velocity", "ctrv" or
+// "kinematic_multimodal" (also "FORECAST_METHOD_CTRV"), any case.
 absl::Status ParseForecastMethod(std::string_view name, v1::ForecastMethod& out);
 
 // A model label (config model_labels, PredictRequest.model_label): 1 to 64

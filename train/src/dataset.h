@@ -15,8 +15,8 @@
 // kept, chosen exactly as lanercnn-eval's --max-windows/--seed chooses (rank
 // by FNV-1a of the window id seeded with the decimal seed, keep the lowest),
 // so a capped validation set is the same windows lanercnn-eval scores.
-#ifndef LANERCNN_TRAIN_DATASET_H_
-#define LANERCNN_TRAIN_DATASET_H_
+#ifndef LANERCNN_TRAIN_SRC_DATASET_H_
+#define LANERCNN_TRAIN_SRC_DATASET_H_
 
 #include <cstdint>
 #include <filesystem>
@@ -30,7 +30,7 @@
 #include "lanercnn/scenes/splits.h"
 #include "lanercnn/scenes/windows.h"
 #include "lanercnn/train/sample.h"
-#include "lanercnn/train/sample_cache.h"
+#include "sample_cache.h"
 
 namespace lanercnn::train {
 
@@ -81,4 +81,4 @@ class SampleSet {
 
 }  // namespace lanercnn::train
 
-#endif  // LANERCNN_TRAIN_DATASET_H_
+#endif  // LANERCNN_TRAIN_SRC_DATASET_H_

@@ -20,17 +20,17 @@
 //    learning rate, ETA to the last epoch's end.
 // A stop request (RequestStop, e.g. from SIGINT / SIGTERM) ends the run after
 // the current step with a checkpoint.
-#ifndef LANERCNN_TRAIN_TRAINER_H_
-#define LANERCNN_TRAIN_TRAINER_H_
+#ifndef LANERCNN_TRAIN_SRC_TRAINER_H_
+#define LANERCNN_TRAIN_SRC_TRAINER_H_
 
 #include <functional>
 #include <string>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
-#include "lanercnn/train/backend.h"
-#include "lanercnn/train/dataset.h"
-#include "lanercnn/train/train_config.h"
+#include "backend.h"
+#include "dataset.h"
+#include "train_config.h"
 
 namespace lanercnn::train {
 
@@ -60,4 +60,4 @@ absl::StatusOr<DatasetSpec> ValSetSpec(const TrainConfig& config);
 
 }  // namespace lanercnn::train
 
-#endif  // LANERCNN_TRAIN_TRAINER_H_
+#endif  // LANERCNN_TRAIN_SRC_TRAINER_H_

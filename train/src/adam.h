@@ -7,21 +7,17 @@
 //
 // The learning rate is an argument of Step, so any schedule (here a step
 // decay by epoch, TrainConfig::LearningRateAt) lives outside the optimiser.
-#ifndef LANERCNN_TRAIN_ADAM_H_
-#define LANERCNN_TRAIN_ADAM_H_
+#ifndef LANERCNN_TRAIN_SRC_ADAM_H_
+#define LANERCNN_TRAIN_SRC_ADAM_H_
 
 #include <cstdint>
 #include <vector>
 
 #include <torch/types.h>
 
-namespace lanercnn::train {
+#include "native_adam.h"  // AdamOptions: one set of hyper-parameters for both optimisers.
 
-struct AdamOptions {
-  double beta1 = 0.9;
-  double beta2 = 0.999;
-  double epsilon = 1e-8;
-};
+namespace lanercnn::train {
 
 class Adam {
  public:
@@ -51,4 +47,4 @@ class Adam {
 
 }  // namespace lanercnn::train
 
-#endif  // LANERCNN_TRAIN_ADAM_H_
+#endif  // LANERCNN_TRAIN_SRC_ADAM_H_

@@ -14,8 +14,8 @@
 // scenes (batch items), latencies are per call. `max_scenes` > 0 ends the run
 // once that many scenes were sent after the warm-up (or at `duration`,
 // whichever comes first), so single and batched runs can do the same work.
-#ifndef LANERCNN_CLIENT_BENCH_H_
-#define LANERCNN_CLIENT_BENCH_H_
+#ifndef LANERCNN_CLIENT_SRC_BENCH_H_
+#define LANERCNN_CLIENT_SRC_BENCH_H_
 
 #include <cstdint>
 #include <map>
@@ -59,4 +59,4 @@ std::string BenchResultJson(const BenchOptions& options, const BenchResult& resu
 
 }  // namespace lanercnn::client
 
-#endif  // LANERCNN_CLIENT_BENCH_H_
+#endif  // LANERCNN_CLIENT_SRC_BENCH_H_

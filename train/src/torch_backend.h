@@ -2,14 +2,14 @@
 // objective.h's loss through autograd and the twin's Adam. It stays as the
 // oracle the native backend is checked against; built only with
 // -DLANERCNN_BUILD_TRAINER=ON.
-#ifndef LANERCNN_TRAIN_TORCH_BACKEND_H_
-#define LANERCNN_TRAIN_TORCH_BACKEND_H_
+#ifndef LANERCNN_TRAIN_SRC_TORCH_BACKEND_H_
+#define LANERCNN_TRAIN_SRC_TORCH_BACKEND_H_
 
 #include <memory>
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "lanercnn/train/backend.h"
+#include "backend.h"
 
 namespace lanercnn::train {
 
@@ -22,4 +22,4 @@ std::string ConfigureTorchThreads(int threads);
 
 }  // namespace lanercnn::train
 
-#endif  // LANERCNN_TRAIN_TORCH_BACKEND_H_
+#endif  // LANERCNN_TRAIN_SRC_TORCH_BACKEND_H_

@@ -3,8 +3,8 @@
 // it as JSON metadata ("trainer_state"); the data order and every random draw
 // are functions of (seed, epoch, step), so this is all a resumed run needs
 // besides the weights and the optimiser's moments.
-#ifndef LANERCNN_TRAIN_TRAINER_STATE_H_
-#define LANERCNN_TRAIN_TRAINER_STATE_H_
+#ifndef LANERCNN_TRAIN_SRC_TRAINER_STATE_H_
+#define LANERCNN_TRAIN_SRC_TRAINER_STATE_H_
 
 #include <cstdint>
 #include <limits>
@@ -35,4 +35,4 @@ inline constexpr char kAdamStepsKey[] = "adam_steps";
 
 }  // namespace lanercnn::train
 
-#endif  // LANERCNN_TRAIN_TRAINER_STATE_H_
+#endif  // LANERCNN_TRAIN_SRC_TRAINER_STATE_H_

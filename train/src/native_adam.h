@@ -8,8 +8,8 @@
 //
 // The moments are NetworkWeights-shaped too, so a checkpoint writes them with
 // the parameters' names and layouts ("adam_m/<name>", "adam_v/<name>").
-#ifndef LANERCNN_TRAIN_NATIVE_ADAM_H_
-#define LANERCNN_TRAIN_NATIVE_ADAM_H_
+#ifndef LANERCNN_TRAIN_SRC_NATIVE_ADAM_H_
+#define LANERCNN_TRAIN_SRC_NATIVE_ADAM_H_
 
 #include <cstdint>
 
@@ -17,7 +17,7 @@
 
 namespace lanercnn::train {
 
-struct NativeAdamOptions {
+struct AdamOptions {
   double beta1 = 0.9;
   double beta2 = 0.999;
   double epsilon = 1e-8;
@@ -26,7 +26,7 @@ struct NativeAdamOptions {
 class NativeAdam {
  public:
   // Moments shaped like `weights`, zero.
-  explicit NativeAdam(const model::NetworkWeights& weights, NativeAdamOptions options = {});
+  explicit NativeAdam(const model::NetworkWeights& weights, AdamOptions options = {});
 
   // Scales `grads` so their global L2 norm (summed in double, in Parameters()
   // order) is at most `max_norm` (<= 0: no change). Returns the norm before.
@@ -41,11 +41,11 @@ class NativeAdam {
   model::NetworkWeights& second_moments() { return v_; }
 
  private:
-  NativeAdamOptions options_;
+  AdamOptions options_;
   model::NetworkWeights m_, v_;
   int64_t steps_ = 0;
 };
 
 }  // namespace lanercnn::train
 
-#endif  // LANERCNN_TRAIN_NATIVE_ADAM_H_
+#endif  // LANERCNN_TRAIN_SRC_NATIVE_ADAM_H_

@@ -1,15 +1,15 @@
 // Checkpoints of the libtorch twin: its parameters and Adam's moments in the
 // checkpoint format of backend.h (native_backend.h's WriteCheckpoint /
 // ReadCheckpoint), so a torch checkpoint resumes natively and the reverse.
-#ifndef LANERCNN_TRAIN_CHECKPOINT_H_
-#define LANERCNN_TRAIN_CHECKPOINT_H_
+#ifndef LANERCNN_TRAIN_SRC_CHECKPOINT_H_
+#define LANERCNN_TRAIN_SRC_CHECKPOINT_H_
 
 #include <string>
 
 #include "absl/status/status.h"
-#include "lanercnn/train/adam.h"
+#include "adam.h"
 #include "lanercnn/train/torch_network.h"
-#include "lanercnn/train/trainer_state.h"
+#include "trainer_state.h"
 
 namespace lanercnn::train {
 
@@ -22,4 +22,4 @@ absl::Status LoadCheckpoint(const std::string& path, TorchNetwork& network, Adam
 
 }  // namespace lanercnn::train
 
-#endif  // LANERCNN_TRAIN_CHECKPOINT_H_
+#endif  // LANERCNN_TRAIN_SRC_CHECKPOINT_H_

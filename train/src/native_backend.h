@@ -2,13 +2,13 @@
 // (native_step.h), data parallel over `threads` workers, and NativeAdam. The
 // weights start from InitialWeights(config, seed). Same seed, batches and
 // thread count give bit-identical weights.
-#ifndef LANERCNN_TRAIN_NATIVE_BACKEND_H_
-#define LANERCNN_TRAIN_NATIVE_BACKEND_H_
+#ifndef LANERCNN_TRAIN_SRC_NATIVE_BACKEND_H_
+#define LANERCNN_TRAIN_SRC_NATIVE_BACKEND_H_
 
 #include <memory>
 
 #include "absl/status/statusor.h"
-#include "lanercnn/train/backend.h"
+#include "backend.h"
 
 namespace lanercnn::train {
 
@@ -30,4 +30,4 @@ absl::Status ReadCheckpoint(const std::string& path, model::NetworkWeights& para
 
 }  // namespace lanercnn::train
 
-#endif  // LANERCNN_TRAIN_NATIVE_BACKEND_H_
+#endif  // LANERCNN_TRAIN_SRC_NATIVE_BACKEND_H_

@@ -25,8 +25,8 @@
 //
 // Bump kSampleCacheVersion whenever EncodeScene's output or the labels change
 // meaning (the code is not hashed); stale shards then live under another key.
-#ifndef LANERCNN_TRAIN_SAMPLE_CACHE_H_
-#define LANERCNN_TRAIN_SAMPLE_CACHE_H_
+#ifndef LANERCNN_TRAIN_SRC_SAMPLE_CACHE_H_
+#define LANERCNN_TRAIN_SRC_SAMPLE_CACHE_H_
 
 #include <cstdint>
 #include <filesystem>
@@ -77,4 +77,4 @@ std::filesystem::path ShardPath(const std::filesystem::path& cache_dir, uint64_t
 
 }  // namespace lanercnn::train
 
-#endif  // LANERCNN_TRAIN_SAMPLE_CACHE_H_
+#endif  // LANERCNN_TRAIN_SRC_SAMPLE_CACHE_H_

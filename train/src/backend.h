@@ -11,8 +11,8 @@
 // names); metadata "lanercnn_config" (the model config), "trainer_state"
 // (TrainerState JSON) and "adam_steps". Written atomically, so a crash leaves
 // the previous checkpoint whole.
-#ifndef LANERCNN_TRAIN_BACKEND_H_
-#define LANERCNN_TRAIN_BACKEND_H_
+#ifndef LANERCNN_TRAIN_SRC_BACKEND_H_
+#define LANERCNN_TRAIN_SRC_BACKEND_H_
 
 #include <cstdint>
 #include <functional>
@@ -25,7 +25,7 @@
 #include "lanercnn/model/network.h"
 #include "lanercnn/train/loss.h"
 #include "lanercnn/train/sample.h"
-#include "lanercnn/train/trainer_state.h"
+#include "trainer_state.h"
 
 namespace lanercnn::train {
 
@@ -73,4 +73,4 @@ using BackendFactory = std::function<absl::StatusOr<std::unique_ptr<TrainingBack
 
 }  // namespace lanercnn::train
 
-#endif  // LANERCNN_TRAIN_BACKEND_H_
+#endif  // LANERCNN_TRAIN_SRC_BACKEND_H_

@@ -2,8 +2,8 @@
 // GeoJSON (one LineString per history and per mode), in WGS84 when the map is
 // geo-referenced and in the map's local metres otherwise; the collection says
 // which.
-#ifndef LANERCNN_CLIENT_OUTPUT_H_
-#define LANERCNN_CLIENT_OUTPUT_H_
+#ifndef LANERCNN_CLIENT_SRC_OUTPUT_H_
+#define LANERCNN_CLIENT_SRC_OUTPUT_H_
 
 #include <string>
 
@@ -42,4 +42,4 @@ std::string FormatLaneTable(const std::vector<v1::Lane>& lanes);
 
 }  // namespace lanercnn::client
 
-#endif  // LANERCNN_CLIENT_OUTPUT_H_
+#endif  // LANERCNN_CLIENT_SRC_OUTPUT_H_

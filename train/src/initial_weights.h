@@ -4,8 +4,8 @@
 // and biases 0. The draws come from one mt19937_64(seed) in ExpectedTensors
 // order, each tensor in PyTorch's layout, so every backend starts a seed from
 // the same weights.
-#ifndef LANERCNN_TRAIN_INITIAL_WEIGHTS_H_
-#define LANERCNN_TRAIN_INITIAL_WEIGHTS_H_
+#ifndef LANERCNN_TRAIN_SRC_INITIAL_WEIGHTS_H_
+#define LANERCNN_TRAIN_SRC_INITIAL_WEIGHTS_H_
 
 #include <cstdint>
 
@@ -18,4 +18,4 @@ model::NetworkWeights InitialWeights(const model::ModelConfig& config, uint64_t 
 
 }  // namespace lanercnn::train
 
-#endif  // LANERCNN_TRAIN_INITIAL_WEIGHTS_H_
+#endif  // LANERCNN_TRAIN_SRC_INITIAL_WEIGHTS_H_

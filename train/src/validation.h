@@ -9,8 +9,8 @@
 // the INTERACTION miss rate, over all targets and per source. Targets
 // without a LaneRoI get the engine's constant-velocity fallback and are
 // scored like the rest, as lanercnn-eval scores them.
-#ifndef LANERCNN_TRAIN_VALIDATION_H_
-#define LANERCNN_TRAIN_VALIDATION_H_
+#ifndef LANERCNN_TRAIN_SRC_VALIDATION_H_
+#define LANERCNN_TRAIN_SRC_VALIDATION_H_
 
 #include <cstdint>
 #include <string>
@@ -19,7 +19,7 @@
 #include "absl/status/statusor.h"
 #include "lanercnn/eval/metrics.h"
 #include "lanercnn/model/network.h"
-#include "lanercnn/train/dataset.h"
+#include "dataset.h"
 
 namespace lanercnn::train {
 
@@ -42,4 +42,4 @@ absl::StatusOr<ValMetrics> Validate(const model::NetworkWeights& weights, const 
 
 }  // namespace lanercnn::train
 
-#endif  // LANERCNN_TRAIN_VALIDATION_H_
+#endif  // LANERCNN_TRAIN_SRC_VALIDATION_H_

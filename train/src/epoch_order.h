@@ -10,8 +10,8 @@
 // ⌈q/n⌉ times), one with fewer uses a seeded subset, different each epoch.
 // The draws of all sources are then shuffled together. The order is a
 // function of (source of every sample, seed, epoch, exponent) only.
-#ifndef LANERCNN_TRAIN_EPOCH_ORDER_H_
-#define LANERCNN_TRAIN_EPOCH_ORDER_H_
+#ifndef LANERCNN_TRAIN_SRC_EPOCH_ORDER_H_
+#define LANERCNN_TRAIN_SRC_EPOCH_ORDER_H_
 
 #include <cstdint>
 #include <span>
@@ -33,4 +33,4 @@ std::vector<size_t> EpochOrder(std::span<const int32_t> source_of_sample, uint64
 
 }  // namespace lanercnn::train
 
-#endif  // LANERCNN_TRAIN_EPOCH_ORDER_H_
+#endif  // LANERCNN_TRAIN_SRC_EPOCH_ORDER_H_

@@ -2,8 +2,8 @@
 // (docs/training.md lists every key with its default). Strict: unknown keys
 // and wrong types are InvalidArgument naming the key; missing keys keep the
 // defaults below. Relative paths are resolved against the current directory.
-#ifndef LANERCNN_TRAIN_TRAIN_CONFIG_H_
-#define LANERCNN_TRAIN_TRAIN_CONFIG_H_
+#ifndef LANERCNN_TRAIN_SRC_TRAIN_CONFIG_H_
+#define LANERCNN_TRAIN_SRC_TRAIN_CONFIG_H_
 
 #include <cstdint>
 #include <string>
@@ -76,4 +76,4 @@ struct TrainConfig {
 
 }  // namespace lanercnn::train
 
-#endif  // LANERCNN_TRAIN_TRAIN_CONFIG_H_
+#endif  // LANERCNN_TRAIN_SRC_TRAIN_CONFIG_H_

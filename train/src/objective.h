@@ -20,8 +20,8 @@
 //    proposals. Skipped without use_refinement.
 // Randomness (the negative subsample) comes only from `seed`, so a step is
 // reproducible.
-#ifndef LANERCNN_TRAIN_OBJECTIVE_H_
-#define LANERCNN_TRAIN_OBJECTIVE_H_
+#ifndef LANERCNN_TRAIN_SRC_OBJECTIVE_H_
+#define LANERCNN_TRAIN_SRC_OBJECTIVE_H_
 
 #include <cstdint>
 #include <random>
@@ -53,4 +53,4 @@ absl::StatusOr<LossTerms> ComputeLoss(const TorchNetwork& network,
 
 }  // namespace lanercnn::train
 
-#endif  // LANERCNN_TRAIN_OBJECTIVE_H_
+#endif  // LANERCNN_TRAIN_SRC_OBJECTIVE_H_

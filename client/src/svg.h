@@ -3,8 +3,8 @@
 // and each forecast mode as a line whose opacity grows with its
 // probability, with a 10 m scale bar. x east, y north (the picture is not
 // mirrored).
-#ifndef LANERCNN_CLIENT_SVG_H_
-#define LANERCNN_CLIENT_SVG_H_
+#ifndef LANERCNN_CLIENT_SRC_SVG_H_
+#define LANERCNN_CLIENT_SRC_SVG_H_
 
 #include <string>
 #include <vector>
@@ -30,4 +30,4 @@ std::string RenderSvg(const v1::PredictRequest& request, const v1::PredictRespon
 
 }  // namespace lanercnn::client
 
-#endif  // LANERCNN_CLIENT_SVG_H_
+#endif  // LANERCNN_CLIENT_SRC_SVG_H_

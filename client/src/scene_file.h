@@ -16,8 +16,8 @@
 // timestamp + 1.9 s), step 19 (Argoverse 1). States are sorted and exact
 // duplicate timestamps dropped, so every request is well-formed. Files that
 // start with the gzip magic are inflated first ("x.csv.gz" reads as "x.csv").
-#ifndef LANERCNN_CLIENT_SCENE_FILE_H_
-#define LANERCNN_CLIENT_SCENE_FILE_H_
+#ifndef LANERCNN_CLIENT_SRC_SCENE_FILE_H_
+#define LANERCNN_CLIENT_SRC_SCENE_FILE_H_
 
 #include <optional>
 #include <string>
@@ -50,4 +50,4 @@ v1::ActorType ActorTypeFromName(std::string_view name);
 
 }  // namespace lanercnn::client
 
-#endif  // LANERCNN_CLIENT_SCENE_FILE_H_
+#endif  // LANERCNN_CLIENT_SRC_SCENE_FILE_H_
