@@ -59,6 +59,11 @@ function(lanercnn_add_library name dir)
     return()  # A module whose sources are not written yet.
   endif()
   add_library(${name} STATIC ${_srcs})
-  target_include_directories(${name} PUBLIC ${dir}/include PRIVATE ${dir}/src)
+  target_include_directories(${name} PRIVATE ${dir}/src)
+  # A module that another module includes exports include/; the server and
+  # other leaves have only internal headers.
+  if(IS_DIRECTORY ${dir}/include)
+    target_include_directories(${name} PUBLIC ${dir}/include)
+  endif()
   target_link_libraries(${name} PUBLIC ${ARG_DEPS} lanercnn_options PRIVATE ${ARG_PRIVATE_DEPS})
 endfunction()

@@ -33,5 +33,7 @@ endforeach()
 lanercnn_add_fuzzer(fuzz_safetensors fuzz_safetensors.cc lanercnn_model)
 
 lanercnn_add_fuzzer(fuzz_predict_request fuzz_predict_request.cc lanercnn_server)
+# The server's validation and scene building are its internals (server/src).
+target_include_directories(fuzz_predict_request PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 target_compile_definitions(fuzz_predict_request PRIVATE
                            LANERCNN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

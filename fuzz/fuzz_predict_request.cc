@@ -22,8 +22,8 @@
 #include "lanercnn/model/engine.h"
 #include "lanercnn/model/network.h"
 #include "lanercnn/model/scene_input.h"
-#include "lanercnn/server/scene_request.h"
-#include "lanercnn/server/validation.h"
+#include "scene_request.h"
+#include "validation.h"
 
 namespace {
 

@@ -16,6 +16,7 @@ set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/server_core.cc PROPE
   COMPILE_DEFINITIONS "LANERCNN_GIT_DESCRIBE=\"${_lanercnn_git}\"")
 
 add_executable(lanercnn-server ${CMAKE_CURRENT_SOURCE_DIR}/tools/server_main.cc)
+target_include_directories(lanercnn-server PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(lanercnn-server PRIVATE lanercnn_server)
 
 # Seeded random weights for demos and load tests before trained weights exist.

@@ -71,7 +71,7 @@ if(TARGET lanercnn_client)
 endif()
 if(TARGET lanercnn_server AND TARGET lanercnn_client)
   lanercnn_add_tests(e2e DEPS lanercnn_server lanercnn_client lanercnn_eval nlohmann_json::nlohmann_json
-                     INTERNALS client)
+                     INTERNALS server client)
   # The end-to-end tests also run the real binaries.
   target_compile_definitions(e2e_tests PRIVATE
     LANERCNN_SERVER_BIN="$<TARGET_FILE:lanercnn-server>"

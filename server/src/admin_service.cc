@@ -1,6 +1,6 @@
 #include "absl/strings/str_format.h"
 #include "google/protobuf/util/time_util.h"
-#include "lanercnn/server/services.h"
+#include "services.h"
 
 namespace lanercnn::server {
 namespace {

@@ -1,4 +1,4 @@
-#include "lanercnn/server/auth.h"
+#include "auth.h"
 
 #include <cctype>
 #include <iterator>

@@ -1,4 +1,4 @@
-#include "lanercnn/server/config.h"
+#include "config.h"
 
 #include <algorithm>
 #include <cctype>

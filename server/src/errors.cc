@@ -1,4 +1,4 @@
-#include "lanercnn/server/errors.h"
+#include "errors.h"
 
 #include <cmath>
 #include <utility>

@@ -6,9 +6,9 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
-#include "lanercnn/server/grpc_status.h"
-#include "lanercnn/server/services.h"
-#include "lanercnn/server/validation.h"
+#include "grpc_status.h"
+#include "services.h"
+#include "validation.h"
 
 namespace lanercnn::server {
 namespace {

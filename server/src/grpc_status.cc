@@ -1,4 +1,4 @@
-#include "lanercnn/server/grpc_status.h"
+#include "grpc_status.h"
 
 namespace lanercnn::server {
 

@@ -1,4 +1,4 @@
-#include "lanercnn/server/lane_index.h"
+#include "lane_index.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "lanercnn/server/logging.h"
+#include "logging.h"
 
 #include <spdlog/sinks/stdout_sinks.h>
 #include <spdlog/spdlog.h>

@@ -1,4 +1,4 @@
-#include "lanercnn/server/map_catalog.h"
+#include "map_catalog.h"
 
 #include <vector>
 

@@ -1,4 +1,4 @@
-#include "lanercnn/server/map_convert.h"
+#include "map_convert.h"
 
 #include "google/protobuf/util/time_util.h"
 

@@ -1,4 +1,4 @@
-#include "lanercnn/server/map_ops.h"
+#include "map_ops.h"
 
 
 #include <algorithm>
@@ -11,7 +11,7 @@
 #include "absl/strings/str_format.h"
 #include "lanercnn/mapdb/importer.h"
 #include "lanercnn/mapdb/projector_info.h"
-#include "lanercnn/server/map_convert.h"
+#include "map_convert.h"
 
 namespace lanercnn::server {
 namespace {

@@ -1,6 +1,6 @@
 #include "absl/strings/str_format.h"
-#include "lanercnn/server/grpc_status.h"
-#include "lanercnn/server/services.h"
+#include "grpc_status.h"
+#include "services.h"
 
 namespace lanercnn::server {
 namespace {

@@ -1,4 +1,4 @@
-#include "lanercnn/server/metrics_http.h"
+#include "metrics_http.h"
 
 #include <boost/asio.hpp>
 #include <boost/beast/core.hpp>

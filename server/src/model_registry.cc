@@ -1,4 +1,4 @@
-#include "lanercnn/server/model_registry.h"
+#include "model_registry.h"
 
 #include <algorithm>
 #include <chrono>

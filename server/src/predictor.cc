@@ -1,4 +1,4 @@
-#include "lanercnn/server/predictor.h"
+#include "predictor.h"
 
 #include <atomic>
 #include <cmath>
@@ -9,8 +9,8 @@
 #include "lanercnn/model/decode.h"
 #include "lanercnn/model/kinematics.h"
 #include "lanercnn/model/scene_input.h"
-#include "lanercnn/server/scene_request.h"
-#include "lanercnn/server/validation.h"
+#include "scene_request.h"
+#include "validation.h"
 
 namespace lanercnn::server {
 namespace {

@@ -1,4 +1,4 @@
-#include "lanercnn/server/region_cache.h"
+#include "region_cache.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "lanercnn/server/scene_request.h"
+#include "scene_request.h"
 
 #include <algorithm>
 #include <cmath>

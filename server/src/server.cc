@@ -1,4 +1,4 @@
-#include "lanercnn/server/server.h"
+#include "server.h"
 
 #include <fstream>
 #include <sstream>
@@ -8,7 +8,7 @@
 #include "grpcpp/health_check_service_interface.h"
 #include "grpcpp/security/server_credentials.h"
 #include "grpcpp/server_builder.h"
-#include "lanercnn/server/logging.h"
+#include "logging.h"
 
 namespace lanercnn::server {
 namespace {

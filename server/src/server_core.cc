@@ -1,4 +1,4 @@
-#include "lanercnn/server/server_core.h"
+#include "server_core.h"
 
 #include <omp.h>
 
@@ -6,7 +6,7 @@
 
 #include "absl/strings/str_format.h"
 #include "google/protobuf/util/time_util.h"
-#include "lanercnn/server/logging.h"
+#include "logging.h"
 
 #ifndef LANERCNN_GIT_DESCRIBE
 #define LANERCNN_GIT_DESCRIBE ""

@@ -1,10 +1,10 @@
-#include "lanercnn/server/server_flags.h"
+#include "server_flags.h"
 
 #include <CLI/CLI.hpp>
 #include <optional>
 
 #include "absl/strings/str_format.h"
-#include "lanercnn/server/server_core.h"
+#include "server_core.h"
 
 namespace lanercnn::server {
 

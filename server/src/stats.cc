@@ -1,9 +1,9 @@
-#include "lanercnn/server/stats.h"
+#include "stats.h"
 
 #include <cmath>
 
 #include "absl/strings/str_format.h"
-#include "lanercnn/server/errors.h"
+#include "errors.h"
 
 namespace lanercnn::server {
 

@@ -1,4 +1,4 @@
-#include "lanercnn/server/validation.h"
+#include "validation.h"
 
 #include <algorithm>
 #include <cmath>

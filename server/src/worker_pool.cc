@@ -1,4 +1,4 @@
-#include "lanercnn/server/worker_pool.h"
+#include "worker_pool.h"
 
 #include <algorithm>
 #include <utility>

@@ -13,9 +13,9 @@
 #include <cstdlib>
 #include <thread>
 
-#include "lanercnn/server/logging.h"
-#include "lanercnn/server/server.h"
-#include "lanercnn/server/server_flags.h"
+#include "logging.h"
+#include "server.h"
+#include "server_flags.h"
 
 int main(int argc, char** argv) {
   using namespace lanercnn::server;

@@ -12,8 +12,8 @@
 #include "gtest/gtest.h"
 #include "lanercnn/client/client.h"
 #include "scene_file.h"
-#include "lanercnn/server/logging.h"
-#include "lanercnn/server/server.h"
+#include "logging.h"
+#include "server.h"
 #include "server/server_test_support.h"
 #include "test_support.h"
 

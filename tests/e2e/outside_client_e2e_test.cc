@@ -7,7 +7,7 @@
 
 #include "absl/strings/str_format.h"
 #include "e2e/e2e_support.h"
-#include "lanercnn/server/map_ops.h"
+#include "map_ops.h"
 #include "gmock/gmock.h"
 #include "google/rpc/error_details.pb.h"
 #include "google/rpc/status.pb.h"

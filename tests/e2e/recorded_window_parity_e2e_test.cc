@@ -18,7 +18,7 @@
 #include "lanercnn/eval/lanercnn_predictor.h"
 #include "lanercnn/mapdb/region_source.h"
 #include "lanercnn/scenes/windows.h"
-#include "lanercnn/server/predictor.h"
+#include "predictor.h"
 #include "server/server_test_support.h"
 
 namespace lanercnn::testing {

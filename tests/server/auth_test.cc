@@ -1,6 +1,6 @@
 // WriteAuthorizer: read-only beats everything; without a token anyone may
 // write; with one, a missing, malformed or wrong token is UNAUTHENTICATED.
-#include "lanercnn/server/auth.h"
+#include "auth.h"
 
 #include "gtest/gtest.h"
 

@@ -1,6 +1,6 @@
 // ServerConfig: defaults are valid, JSON keys (nested too) apply, unknown
 // keys and wrong types are named, ranges are checked, thread planning.
-#include "lanercnn/server/config.h"
+#include "config.h"
 
 #include <algorithm>
 #include <map>

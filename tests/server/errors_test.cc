@@ -1,15 +1,15 @@
 // RpcError: the google.rpc.Status it becomes carries ErrorInfo (reason and
 // domain) always, and BadRequest / QuotaFailure / ResourceInfo / RetryInfo
 // where the error has them; the grpc::Status has it in its details.
-#include "lanercnn/server/errors.h"
-#include "lanercnn/server/grpc_status.h"
+#include "errors.h"
+#include "grpc_status.h"
 
 #include <string>
 #include <vector>
 
 #include "google/rpc/error_details.pb.h"
 #include "gtest/gtest.h"
-#include "lanercnn/server/services.h"
+#include "services.h"
 
 namespace lanercnn::server {
 namespace {

@@ -1,6 +1,6 @@
 // LaneToProto: a stored lane as QueryLanes returns it, with predecessors
 // derived from successors and boundaries only when asked.
-#include "lanercnn/server/lane_index.h"
+#include "lane_index.h"
 
 #include "gtest/gtest.h"
 #include "mapdb/test_maps.h"

@@ -1,5 +1,5 @@
 // LogFields: key=value text (quoted when needed) and JSON members.
-#include "lanercnn/server/logging.h"
+#include "logging.h"
 
 #include <nlohmann/json.hpp>
 

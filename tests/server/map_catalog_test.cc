@@ -1,6 +1,6 @@
 // MapCatalog: without a refresh interval every Get sees the store's current
 // version; with one, answers are remembered until invalidated.
-#include "lanercnn/server/map_catalog.h"
+#include "map_catalog.h"
 
 #include "absl/strings/str_format.h"
 #include "gmock/gmock.h"

@@ -1,6 +1,6 @@
 // map_convert: store metadata as the API's MapInfo (frame kind, format
 // numbers, ingest time, warning count).
-#include "lanercnn/server/map_convert.h"
+#include "map_convert.h"
 
 #include "gtest/gtest.h"
 

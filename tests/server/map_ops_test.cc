@@ -1,7 +1,7 @@
 // MapOps' IngestMap upload with Autoware projectors: the header's explicit
 // projector fields and projector_info_yaml reach the importer, the frame is
 // reported in MapInfo.frame, and bad combinations name the header field.
-#include "lanercnn/server/map_ops.h"
+#include "map_ops.h"
 
 #include <string>
 #include <vector>

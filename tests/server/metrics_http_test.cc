@@ -1,6 +1,6 @@
 // MetricsHttpServer: GET /metrics returns what the renderer says, unknown
 // paths 404, and it stops cleanly.
-#include "lanercnn/server/metrics_http.h"
+#include "metrics_http.h"
 
 #include <arpa/inet.h>
 #include <netinet/in.h>

@@ -3,7 +3,7 @@
 // old model, concurrent reloads are refused; the version policy (latest N,
 // specific), labels and the default model, pinned selection and its errors,
 // reload keeping the policy, and the model card's val_metrics.
-#include "lanercnn/server/model_registry.h"
+#include "model_registry.h"
 
 #include <filesystem>
 #include <fstream>

@@ -1,7 +1,7 @@
 // Predictor: the pipeline without gRPC — a forecast of the right shape,
 // region reuse, the kinematic forecasts of pedestrians, and each early exit (deadline, cancellation, unknown map,
 // pinned version, far off the map, off the lanes).
-#include "lanercnn/server/predictor.h"
+#include "predictor.h"
 
 #include <atomic>
 #include <cmath>

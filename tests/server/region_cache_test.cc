@@ -1,6 +1,6 @@
 // RegionCache: tile snapping, hits, versions as keys (a re-ingested map gets
 // new entries; old holders keep theirs), byte budget, single flight.
-#include "lanercnn/server/region_cache.h"
+#include "region_cache.h"
 
 #include <thread>
 

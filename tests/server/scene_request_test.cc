@@ -1,7 +1,7 @@
 // BuildSceneRequest: resampling onto the 10 Hz grid that ends at the
 // reference time, masking, extrapolation within the allowed age, and the
 // ForecastPolicy's skip reasons.
-#include "lanercnn/server/scene_request.h"
+#include "scene_request.h"
 
 #include <cmath>
 

@@ -1,6 +1,6 @@
 // The command line: flags override the config file, which overrides the
 // defaults; the token comes from a file or the environment; mistakes exit 2.
-#include "lanercnn/server/server_flags.h"
+#include "server_flags.h"
 
 #include <fstream>
 

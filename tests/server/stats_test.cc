@@ -1,6 +1,6 @@
 // Stats: per-method counts by code, cumulative histogram, quantiles and the
 // Prometheus text format.
-#include "lanercnn/server/stats.h"
+#include "stats.h"
 
 #include "gtest/gtest.h"
 

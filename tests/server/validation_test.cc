@@ -1,7 +1,7 @@
 // ValidatePredictRequest / CheckMapDistance: each rule of forecaster.proto
 // gives its field path and an actor-naming description; limits come first
 // as RESOURCE_EXHAUSTED with a QuotaFailure.
-#include "lanercnn/server/validation.h"
+#include "validation.h"
 
 #include <cmath>
 

@@ -1,6 +1,6 @@
 // WorkerPool: runs every accepted job, refuses beyond the queue bound, runs
 // the per-thread init once per thread, and finishes queued jobs on shutdown.
-#include "lanercnn/server/worker_pool.h"
+#include "worker_pool.h"
 
 #include <atomic>
 #include <chrono>

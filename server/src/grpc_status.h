@@ -2,11 +2,11 @@
 // call or a stream ends with — its canonical code, its (bounded) message, and
 // google.rpc.Status with every detail in the `grpc-status-details-bin`
 // trailer. The only place server code turns its errors into gRPC types.
-#ifndef LANERCNN_SERVER_GRPC_STATUS_H_
-#define LANERCNN_SERVER_GRPC_STATUS_H_
+#ifndef LANERCNN_SERVER_SRC_GRPC_STATUS_H_
+#define LANERCNN_SERVER_SRC_GRPC_STATUS_H_
 
 #include "grpcpp/support/status.h"
-#include "lanercnn/server/errors.h"
+#include "errors.h"
 
 namespace lanercnn::server {
 
@@ -17,4 +17,4 @@ grpc::StatusCode ToGrpcCode(absl::StatusCode code);
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_GRPC_STATUS_H_
+#endif  // LANERCNN_SERVER_SRC_GRPC_STATUS_H_

@@ -12,8 +12,8 @@
 // (bounded queue: RESOURCE_EXHAUSTED when full), map work and model reloads to the map pool. Every call is
 // counted in ServerCore::busy_calls until it finishes, so a drain can wait
 // for it, and recorded in Stats with its final code and latency.
-#ifndef LANERCNN_SERVER_SERVICES_H_
-#define LANERCNN_SERVER_SERVICES_H_
+#ifndef LANERCNN_SERVER_SRC_SERVICES_H_
+#define LANERCNN_SERVER_SRC_SERVICES_H_
 
 #include <mutex>
 #include <set>
@@ -21,8 +21,8 @@
 
 #include "grpcpp/support/byte_buffer.h"
 
-#include "lanercnn/server/logging.h"
-#include "lanercnn/server/server_core.h"
+#include "logging.h"
+#include "server_core.h"
 #include "lanercnn/v1/admin.grpc.pb.h"
 #include "lanercnn/v1/forecaster.grpc.pb.h"
 #include "lanercnn/v1/map_service.grpc.pb.h"
@@ -218,4 +218,4 @@ grpc::ServerUnaryReactor* StartUnary(ServerCore& core, const char* method,
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_SERVICES_H_
+#endif  // LANERCNN_SERVER_SRC_SERVICES_H_

@@ -9,8 +9,8 @@
 // ValidateBatchLimits bounds a whole PredictBatch (item count and actors
 // over all items) before any item is looked at; each item is then checked
 // by ValidatePredictRequest like a single Predict.
-#ifndef LANERCNN_SERVER_VALIDATION_H_
-#define LANERCNN_SERVER_VALIDATION_H_
+#ifndef LANERCNN_SERVER_SRC_VALIDATION_H_
+#define LANERCNN_SERVER_SRC_VALIDATION_H_
 
 // No road user moves faster (highD's fastest cars are near 70 m/s): a state
 // velocity above this is a unit or encoding error, and honouring it would
@@ -27,8 +27,8 @@ inline constexpr double kMaxActorRegionSideM = 1500.0;
 #include <string_view>
 
 #include "lanercnn/mapdb/region_graph.h"
-#include "lanercnn/server/config.h"
-#include "lanercnn/server/errors.h"
+#include "config.h"
+#include "errors.h"
 #include "lanercnn/v1/forecaster.pb.h"
 
 namespace lanercnn::server {
@@ -63,4 +63,4 @@ std::string ActorLabel(const v1::Actor& actor, int index);
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_VALIDATION_H_
+#endif  // LANERCNN_SERVER_SRC_VALIDATION_H_

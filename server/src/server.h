@@ -11,8 +11,8 @@
 // NOT_SERVING, new calls refused with UNAVAILABLE, open streams finish after
 // answering what they read, running calls finish (up to
 // drain_timeout_seconds), then the listener stops.
-#ifndef LANERCNN_SERVER_SERVER_H_
-#define LANERCNN_SERVER_SERVER_H_
+#ifndef LANERCNN_SERVER_SRC_SERVER_H_
+#define LANERCNN_SERVER_SRC_SERVER_H_
 
 #include <condition_variable>
 #include <functional>
@@ -24,10 +24,10 @@
 
 #include "absl/status/statusor.h"
 #include "grpcpp/server.h"
-#include "lanercnn/server/config.h"
-#include "lanercnn/server/metrics_http.h"
-#include "lanercnn/server/server_core.h"
-#include "lanercnn/server/services.h"
+#include "config.h"
+#include "metrics_http.h"
+#include "server_core.h"
+#include "services.h"
 
 namespace lanercnn::server {
 
@@ -88,4 +88,4 @@ bool SplitHostPort(const std::string& listen, std::string& host, int& port);
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_SERVER_H_
+#endif  // LANERCNN_SERVER_SRC_SERVER_H_

@@ -1,7 +1,7 @@
 // Conversions between the map store's types (lanercnn::mapdb) and the API's
 // (lanercnn.v1): map metadata, lanes with attributes and relations.
-#ifndef LANERCNN_SERVER_MAP_CONVERT_H_
-#define LANERCNN_SERVER_MAP_CONVERT_H_
+#ifndef LANERCNN_SERVER_SRC_MAP_CONVERT_H_
+#define LANERCNN_SERVER_SRC_MAP_CONVERT_H_
 
 #include <cstdint>
 
@@ -22,4 +22,4 @@ mapdb::MapFormat FromProto(v1::MapFormat format);
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_MAP_CONVERT_H_
+#endif  // LANERCNN_SERVER_SRC_MAP_CONVERT_H_

@@ -12,8 +12,8 @@
 // uses it to bound the OpenMP team of the engine calls made on that thread
 // (omp_set_num_threads is per thread), so N workers x T engine threads never
 // oversubscribe the machine. Shutdown() lets queued jobs finish, then joins.
-#ifndef LANERCNN_SERVER_WORKER_POOL_H_
-#define LANERCNN_SERVER_WORKER_POOL_H_
+#ifndef LANERCNN_SERVER_SRC_WORKER_POOL_H_
+#define LANERCNN_SERVER_SRC_WORKER_POOL_H_
 
 #include <atomic>
 #include <chrono>
@@ -71,4 +71,4 @@ class WorkerPool {
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_WORKER_POOL_H_
+#endif  // LANERCNN_SERVER_SRC_WORKER_POOL_H_

@@ -18,8 +18,8 @@
 // (mapdb::DetectMapFormat, ImportMap, Sha256Hex, MapStore::Ingest); the
 // upload is bounded by max_map_bytes before and after gunzip, and a gzip
 // upload is inflated as it arrives with a bound on the compression ratio.
-#ifndef LANERCNN_SERVER_MAP_OPS_H_
-#define LANERCNN_SERVER_MAP_OPS_H_
+#ifndef LANERCNN_SERVER_SRC_MAP_OPS_H_
+#define LANERCNN_SERVER_SRC_MAP_OPS_H_
 
 #include <chrono>
 #include <cstdint>
@@ -32,11 +32,11 @@
 
 #include "lanercnn/base/gzip.h"
 #include "lanercnn/mapdb/map_store.h"
-#include "lanercnn/server/config.h"
-#include "lanercnn/server/errors.h"
-#include "lanercnn/server/lane_index.h"
-#include "lanercnn/server/map_catalog.h"
-#include "lanercnn/server/region_cache.h"
+#include "config.h"
+#include "errors.h"
+#include "lane_index.h"
+#include "map_catalog.h"
+#include "region_cache.h"
 #include "lanercnn/v1/map_service.pb.h"
 
 namespace lanercnn::server {
@@ -110,4 +110,4 @@ void ThinToFit(v1::Lane& lane, size_t max_bytes);
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_MAP_OPS_H_
+#endif  // LANERCNN_SERVER_SRC_MAP_OPS_H_

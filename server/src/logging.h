@@ -4,8 +4,8 @@
 //
 // SetupLogging configures spdlog's default logger (stderr, UTC timestamps) for
 // the chosen format and level; LogEvent writes one line through it.
-#ifndef LANERCNN_SERVER_LOGGING_H_
-#define LANERCNN_SERVER_LOGGING_H_
+#ifndef LANERCNN_SERVER_SRC_LOGGING_H_
+#define LANERCNN_SERVER_SRC_LOGGING_H_
 
 #include <cstdint>
 #include <string>
@@ -53,4 +53,4 @@ void LogEvent(LogLevel level, const std::string& event, const LogFields& fields)
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_LOGGING_H_
+#endif  // LANERCNN_SERVER_SRC_LOGGING_H_

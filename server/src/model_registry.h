@@ -17,8 +17,8 @@
 // The default model (requests that pin none) is the version labelled
 // "stable" when that label exists, else the highest served version. Every
 // label must point at a served version, at start and after each reload.
-#ifndef LANERCNN_SERVER_MODEL_REGISTRY_H_
-#define LANERCNN_SERVER_MODEL_REGISTRY_H_
+#ifndef LANERCNN_SERVER_SRC_MODEL_REGISTRY_H_
+#define LANERCNN_SERVER_SRC_MODEL_REGISTRY_H_
 
 #include <atomic>
 #include <cstdint>
@@ -32,8 +32,8 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "lanercnn/model/engine.h"
-#include "lanercnn/server/config.h"
-#include "lanercnn/server/errors.h"
+#include "config.h"
+#include "errors.h"
 #include "lanercnn/v1/admin.pb.h"
 #include "lanercnn/v1/forecaster.pb.h"
 
@@ -140,4 +140,4 @@ absl::StatusOr<std::vector<int64_t>> SelectVersions(const ModelVersionPolicy& po
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_MODEL_REGISTRY_H_
+#endif  // LANERCNN_SERVER_SRC_MODEL_REGISTRY_H_

@@ -4,8 +4,8 @@
 // (seconds, fixed buckets); gauges for requests in flight, queue depth and
 // open streams are read from their owners when rendering. Every update is a
 // relaxed atomic increment: no lock on the hot path.
-#ifndef LANERCNN_SERVER_STATS_H_
-#define LANERCNN_SERVER_STATS_H_
+#ifndef LANERCNN_SERVER_SRC_STATS_H_
+#define LANERCNN_SERVER_SRC_STATS_H_
 
 #include <array>
 #include <atomic>
@@ -76,4 +76,4 @@ class Stats {
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_STATS_H_
+#endif  // LANERCNN_SERVER_SRC_STATS_H_

@@ -14,8 +14,8 @@
 // writes invalidate the map's entries immediately. A remembered pinned version
 // may meanwhile have been pruned by another process: the region read that
 // names it then finds nothing, and LookupError reports it as not held.
-#ifndef LANERCNN_SERVER_MAP_CATALOG_H_
-#define LANERCNN_SERVER_MAP_CATALOG_H_
+#ifndef LANERCNN_SERVER_SRC_MAP_CATALOG_H_
+#define LANERCNN_SERVER_SRC_MAP_CATALOG_H_
 
 #include <chrono>
 #include <cstdint>
@@ -27,7 +27,7 @@
 
 #include "absl/status/statusor.h"
 #include "lanercnn/mapdb/map_store.h"
-#include "lanercnn/server/errors.h"
+#include "errors.h"
 
 namespace lanercnn::server {
 
@@ -75,4 +75,4 @@ class MapCatalog {
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_MAP_CATALOG_H_
+#endif  // LANERCNN_SERVER_SRC_MAP_CATALOG_H_

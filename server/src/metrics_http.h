@@ -4,8 +4,8 @@
 //
 // One thread runs the asio loop; every connection is handled asynchronously
 // with a 10 s timeout, one request per connection.
-#ifndef LANERCNN_SERVER_METRICS_HTTP_H_
-#define LANERCNN_SERVER_METRICS_HTTP_H_
+#ifndef LANERCNN_SERVER_SRC_METRICS_HTTP_H_
+#define LANERCNN_SERVER_SRC_METRICS_HTTP_H_
 
 #include <functional>
 #include <memory>
@@ -33,4 +33,4 @@ class MetricsHttpServer {
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_METRICS_HTTP_H_
+#endif  // LANERCNN_SERVER_SRC_METRICS_HTTP_H_

@@ -7,15 +7,15 @@
 // wrong one is UNAUTHENTICATED (ERROR_REASON_AUTH_REQUIRED), as
 // map_service.proto specifies. The comparison takes the same time whatever
 // the token's content. A server without a token accepts writes from anyone.
-#ifndef LANERCNN_SERVER_AUTH_H_
-#define LANERCNN_SERVER_AUTH_H_
+#ifndef LANERCNN_SERVER_SRC_AUTH_H_
+#define LANERCNN_SERVER_SRC_AUTH_H_
 
 #include <map>
 #include <string>
 #include <string_view>
 
 #include "grpcpp/support/string_ref.h"
-#include "lanercnn/server/errors.h"
+#include "errors.h"
 
 namespace lanercnn::server {
 
@@ -41,4 +41,4 @@ bool ConstantTimeEquals(std::string_view a, std::string_view b);
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_AUTH_H_
+#endif  // LANERCNN_SERVER_SRC_AUTH_H_

@@ -14,19 +14,19 @@
 // The deadline (the earlier of the gRPC deadline and timeout_ms) and
 // cancellation are checked before each expensive stage: work past them is
 // abandoned, not computed.
-#ifndef LANERCNN_SERVER_PREDICTOR_H_
-#define LANERCNN_SERVER_PREDICTOR_H_
+#ifndef LANERCNN_SERVER_SRC_PREDICTOR_H_
+#define LANERCNN_SERVER_SRC_PREDICTOR_H_
 
 #include <chrono>
 #include <cstdint>
 #include <functional>
 #include <string>
 
-#include "lanercnn/server/config.h"
-#include "lanercnn/server/errors.h"
-#include "lanercnn/server/map_catalog.h"
-#include "lanercnn/server/model_registry.h"
-#include "lanercnn/server/region_cache.h"
+#include "config.h"
+#include "errors.h"
+#include "map_catalog.h"
+#include "model_registry.h"
+#include "region_cache.h"
 #include "lanercnn/v1/forecaster.pb.h"
 
 namespace lanercnn::server {
@@ -83,4 +83,4 @@ std::string GenerateRequestId();
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_PREDICTOR_H_
+#endif  // LANERCNN_SERVER_SRC_PREDICTOR_H_

@@ -22,15 +22,15 @@
 // inside the history window, latest state at most max_state_age_ms old, and
 // not stationary (when skip_stationary). Network targets go to `targets`,
 // kinematic ones to `kinematic_targets` with their forecaster.
-#ifndef LANERCNN_SERVER_SCENE_REQUEST_H_
-#define LANERCNN_SERVER_SCENE_REQUEST_H_
+#ifndef LANERCNN_SERVER_SRC_SCENE_REQUEST_H_
+#define LANERCNN_SERVER_SRC_SCENE_REQUEST_H_
 
 #include <cstdint>
 #include <string>
 #include <vector>
 
 #include "lanercnn/input/window.h"
-#include "lanercnn/server/config.h"
+#include "config.h"
 #include "lanercnn/v1/forecaster.pb.h"
 
 namespace lanercnn::server {
@@ -72,4 +72,4 @@ input::ActorType ToActorType(v1::ActorType type);
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_SCENE_REQUEST_H_
+#endif  // LANERCNN_SERVER_SRC_SCENE_REQUEST_H_

@@ -9,8 +9,8 @@
 // the RPC edge turns it into a grpc::Status (grpc_status.h: unary calls,
 // trailer `grpc-status-details-bin`) or a google.rpc.Status (PredictStream
 // ticks, inline).
-#ifndef LANERCNN_SERVER_ERRORS_H_
-#define LANERCNN_SERVER_ERRORS_H_
+#ifndef LANERCNN_SERVER_SRC_ERRORS_H_
+#define LANERCNN_SERVER_SRC_ERRORS_H_
 
 #include <cstdint>
 #include <map>
@@ -105,4 +105,4 @@ inline std::string StatusCodeName(absl::StatusCode code) {
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_ERRORS_H_
+#endif  // LANERCNN_SERVER_SRC_ERRORS_H_

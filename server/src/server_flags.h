@@ -3,12 +3,12 @@
 // overrides the defaults. The token is never a flag value (it would show in
 // `ps`): use --auth-token-file or the LANERCNN_AUTH_TOKEN environment
 // variable.
-#ifndef LANERCNN_SERVER_SERVER_FLAGS_H_
-#define LANERCNN_SERVER_SERVER_FLAGS_H_
+#ifndef LANERCNN_SERVER_SRC_SERVER_FLAGS_H_
+#define LANERCNN_SERVER_SRC_SERVER_FLAGS_H_
 
 #include <string>
 
-#include "lanercnn/server/config.h"
+#include "config.h"
 
 namespace lanercnn::server {
 
@@ -24,4 +24,4 @@ CommandLine ParseServerCommandLine(int argc, const char* const* argv, const char
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_SERVER_FLAGS_H_
+#endif  // LANERCNN_SERVER_SRC_SERVER_FLAGS_H_

@@ -2,8 +2,8 @@
 // (mapdb::LaneIndex, for QueryLanes and MapStats.total_lane_length), most
 // recently used first within a byte budget, several versions of one map side
 // by side; and a lane as the API returns it.
-#ifndef LANERCNN_SERVER_LANE_INDEX_H_
-#define LANERCNN_SERVER_LANE_INDEX_H_
+#ifndef LANERCNN_SERVER_SRC_LANE_INDEX_H_
+#define LANERCNN_SERVER_SRC_LANE_INDEX_H_
 
 #include <cstdint>
 #include <list>
@@ -47,4 +47,4 @@ class LaneIndexCache {
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_LANE_INDEX_H_
+#endif  // LANERCNN_SERVER_SRC_LANE_INDEX_H_

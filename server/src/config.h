@@ -6,8 +6,8 @@
 // is never silently ignored), then command-line flags (server_flags.h).
 // ValidateConfig checks the result once, naming the offending key.
 // docs/server.md lists every key.
-#ifndef LANERCNN_SERVER_CONFIG_H_
-#define LANERCNN_SERVER_CONFIG_H_
+#ifndef LANERCNN_SERVER_SRC_CONFIG_H_
+#define LANERCNN_SERVER_SRC_CONFIG_H_
 
 #include <cstdint>
 #include <map>
@@ -175,4 +175,4 @@ v1::ForecastPolicy ToProto(const ForecastPolicy& policy);
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_CONFIG_H_
+#endif  // LANERCNN_SERVER_SRC_CONFIG_H_

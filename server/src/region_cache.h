@@ -15,8 +15,8 @@
 //
 // Sharded by key hash: each shard has its own mutex, held only for the map
 // lookup, never while loading.
-#ifndef LANERCNN_SERVER_REGION_CACHE_H_
-#define LANERCNN_SERVER_REGION_CACHE_H_
+#ifndef LANERCNN_SERVER_SRC_REGION_CACHE_H_
+#define LANERCNN_SERVER_SRC_REGION_CACHE_H_
 
 #include <atomic>
 #include <cstdint>
@@ -108,4 +108,4 @@ class RegionCache {
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_REGION_CACHE_H_
+#endif  // LANERCNN_SERVER_SRC_REGION_CACHE_H_

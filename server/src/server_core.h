@@ -8,8 +8,8 @@
 // UNAVAILABLE, running work finishes). Components that need the store exist
 // only after Load() succeeded; services call CheckAccepting() first, which
 // guarantees that.
-#ifndef LANERCNN_SERVER_SERVER_CORE_H_
-#define LANERCNN_SERVER_SERVER_CORE_H_
+#ifndef LANERCNN_SERVER_SRC_SERVER_CORE_H_
+#define LANERCNN_SERVER_SRC_SERVER_CORE_H_
 
 #include <atomic>
 #include <chrono>
@@ -19,17 +19,17 @@
 #include "absl/status/status.h"
 #include "google/protobuf/timestamp.pb.h"
 #include "lanercnn/mapdb/map_store.h"
-#include "lanercnn/server/auth.h"
-#include "lanercnn/server/config.h"
-#include "lanercnn/server/errors.h"
-#include "lanercnn/server/lane_index.h"
-#include "lanercnn/server/map_catalog.h"
-#include "lanercnn/server/map_ops.h"
-#include "lanercnn/server/model_registry.h"
-#include "lanercnn/server/predictor.h"
-#include "lanercnn/server/region_cache.h"
-#include "lanercnn/server/stats.h"
-#include "lanercnn/server/worker_pool.h"
+#include "auth.h"
+#include "config.h"
+#include "errors.h"
+#include "lane_index.h"
+#include "map_catalog.h"
+#include "map_ops.h"
+#include "model_registry.h"
+#include "predictor.h"
+#include "region_cache.h"
+#include "stats.h"
+#include "worker_pool.h"
 #include "lanercnn/v1/admin.pb.h"
 
 namespace lanercnn::server {
@@ -118,4 +118,4 @@ class ServerCore {
 
 }  // namespace lanercnn::server
 
-#endif  // LANERCNN_SERVER_SERVER_CORE_H_
+#endif  // LANERCNN_SERVER_SRC_SERVER_CORE_H_
