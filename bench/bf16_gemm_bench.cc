@@ -26,6 +26,11 @@
 // reorder), BM_DnnlCreate (primitive creation, cache off and on), and
 // BM_Bf16Error (relative Frobenius error against fp64, as counters).
 //
+// The trainer's kernel grew out of the own kernel here and now lives in
+// model/src/bf16_gemm.{h,cc} (any output width, masked tails); this file
+// keeps its fixed 64-wide copy as the record of the measurements in
+// docs/training.md ("BF16 products"), which the library kernel's
+// BM_NativeStep/bf16 figures follow.
 // Built only where oneDNN is installed (libdnnl-dev, bench/CMakeLists.txt).
 //   ONEDNN_VERBOSE=1 build-bf16/bench/bf16_gemm_bench --benchmark_filter=dnnl/fwd/rows:256/
 //   build-bf16/bench/bf16_gemm_bench --benchmark_repetitions=3

@@ -1,8 +1,12 @@
 // The native training step (train/native_step.h: taped forward, loss,
 // backward, on the engine's kernels) on windows of real recorded traffic,
-// at 1 and 2 threads, beside the same run's GEMM ceiling (BM_EigenGemm).
+// at 1 and 2 threads and with fp32 or bf16 matrix products (bf16:1, skipped
+// where the CPU lacks AVX-512 BF16), beside the same run's GEMM ceiling
+// (BM_EigenGemm); BM_PackBf16Products is what a bf16 step adds after Adam.
 //
 //   build/bench/train_bench --benchmark_counters_tabular=true
+//   build/bench/train_bench --benchmark_filter=BM_NativeStep --benchmark_repetitions=3
+//       --benchmark_enable_random_interleaving=true --benchmark_report_aggregates_only=true
 //
 // Counters: windows/s and supervised actors/s; GFLOPs counts a step as
 // 3x the forward's operations (NetworkFlops), the usual forward + backward
@@ -15,6 +19,7 @@
 
 #include "bench/gemm_bench.h"
 #include "bench/real_track_scenes.h"
+#include "lanercnn/model/bf16_products.h"
 #include "lanercnn/model/network.h"
 #include "lanercnn/train/native_step.h"
 #include "lanercnn/train/sample.h"
@@ -61,7 +66,11 @@ void BM_NativeStep(benchmark::State& state) {
     return;
   }
   const int threads = static_cast<int>(state.range(0));
-  const model::NetworkWeights w = model::NetworkWeights::Random(config, 1);
+  model::NetworkWeights w = model::NetworkWeights::Random(config, 1);
+  if (state.range(1) != 0 && !model::PackBf16Products(w)) {
+    state.SkipWithError("bf16: this CPU has no AVX-512 BF16 (avx512_bf16)");
+    return;
+  }
   model::NetworkWeights grad = model::ZerosLike(w);
   for (auto _ : state) {
     auto r = NativeLossAndGradient(w, batch.view, {}, 1, threads, grad);
@@ -82,7 +91,25 @@ void BM_NativeStep(benchmark::State& state) {
   state.counters["GFLOPs"] =
       benchmark::Counter(flops / 1e9, benchmark::Counter::kIsIterationInvariantRate);
 }
-BENCHMARK(BM_NativeStep)->Arg(1)->Arg(2)->ArgName("threads")->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_NativeStep)
+    ->ArgsProduct({{1, 2}, {0, 1}})
+    ->ArgNames({"threads", "bf16"})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+// Making the bf16 copies of every weight matrix, once per bf16 step.
+void BM_PackBf16Products(benchmark::State& state) {
+  model::NetworkWeights w = model::NetworkWeights::Random(model::ModelConfig{}, 1);
+  if (!model::Bf16ProductsSupported()) {
+    state.SkipWithError("this CPU has no AVX-512 BF16 (avx512_bf16)");
+    return;
+  }
+  for (auto _ : state) {
+    model::PackBf16Products(w);
+    benchmark::DoNotOptimize(w.input_fc1.bf16.get());
+  }
+}
+BENCHMARK(BM_PackBf16Products)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 }  // namespace lanercnn::train
@@ -93,4 +120,12 @@ LANERCNN_REGISTER_GEMM_BENCH(8000);
 }  // namespace
 }  // namespace lanercnn::model
 
-BENCHMARK_MAIN();
+// The trainer's own heap settings, so the step is timed as lanercnn-train runs it.
+int main(int argc, char** argv) {
+  lanercnn::train::KeepFreedMemoryInHeap();
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -81,23 +81,52 @@ Goal GoalOfNode(const SceneInput& input, int actor, int32_t local, const Network
   g.logit = output.goal_logits[row];
   g.position = Vec2(node.x + c * r[0] - s * r[1], node.y + s * r[0] + c * r[1]);
   g.heading = WrapAngle(node.heading + std::atan2(r[2], r[3]));
+  g.score = Sigmoid(g.logit);
   return g;
 }
 
-std::vector<Goal> SelectGoals(const SceneInput& input, int actor, const NetworkOutput& output,
-                              int num_modes, double dedup_m) {
-  const EncodedActor& a = input.actors[actor];
-  std::vector<int32_t> order(a.num_nodes);
-  std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](int32_t x, int32_t y) {
-    return output.goal_logits[a.first_node + x] > output.goal_logits[a.first_node + y];
-  });
-  std::vector<Goal> accepted, dropped;
+GoalSelection GoalSelection::Of(const ModelConfig& c) {
+  return GoalSelection{.dedup_m = c.goal_dedup_m,
+                       .across_m = c.goal_nms_across_m,
+                       .along_m = c.goal_nms_along_m,
+                       .along_fast_m = c.goal_nms_along_fast_m,
+                       .stay_speed_mps = c.stay_speed_mps,
+                       .stay_radius_m = c.stay_radius_m};
+}
+
+double GoalSelection::AlongRadius(double speed_mps) const {
+  // The INTERACTION rule's speeds (eval/metrics.h; model/ cannot include eval/).
+  constexpr double kLowMps = 1.4, kHighMps = 11.0;
+  if (speed_mps <= kLowMps) return along_m;
+  if (speed_mps >= kHighMps) return along_fast_m;
+  return along_m + (along_fast_m - along_m) * (speed_mps - kLowMps) / (kHighMps - kLowMps);
+}
+
+bool GoalSelection::Suppresses(const Goal& accepted, const Goal& candidate, double along) const {
+  const Vec2 d = candidate.position - accepted.position;
+  // A stay goal replaces every goal within stay_radius_m of the present.
+  if (accepted.stay && d.norm() < stay_radius_m) return true;
+  if (across_m <= 0.0) return d.norm() < dedup_m;
+  if (along <= 0.0) return false;
+  const double c = std::cos(accepted.heading), s = std::sin(accepted.heading);
+  const double a = (c * d.x() + s * d.y()) / along;
+  const double x = (-s * d.x() + c * d.y()) / across_m;
+  return a * a + x * x < 1.0;
+}
+
+namespace {
+
+// Greedy NMS over `order` (local nodes by decreasing logit) onto `accepted`
+// (which may hold goals accepted beforehand), then the fill from the dropped.
+void GreedySelect(const SceneInput& input, int actor, const NetworkOutput& output,
+                  std::span<const int32_t> order, int num_modes, const GoalSelection& selection,
+                  double along, std::vector<Goal>& accepted) {
+  std::vector<Goal> dropped;
   for (int32_t local : order) {
     if (static_cast<int>(accepted.size()) == num_modes) break;
     Goal g = GoalOfNode(input, actor, local, output);
     const bool close = std::any_of(accepted.begin(), accepted.end(), [&](const Goal& o) {
-      return (o.position - g.position).norm() < dedup_m;
+      return selection.Suppresses(o, g, along);
     });
     // Only the first num_modes dropped goals can ever be needed.
     if (close) {
@@ -110,9 +139,53 @@ std::vector<Goal> SelectGoals(const SceneInput& input, int actor, const NetworkO
     if (static_cast<int>(accepted.size()) == num_modes) break;
     accepted.push_back(g);
   }
-  std::stable_sort(accepted.begin(), accepted.end(),
-                   [](const Goal& x, const Goal& y) { return x.logit > y.logit; });
+}
+
+}  // namespace
+
+std::vector<Goal> SelectGoals(const SceneInput& input, int actor, const NetworkOutput& output,
+                              int num_modes, const GoalSelection& selection) {
+  const EncodedActor& a = input.actors[actor];
+  std::vector<int32_t> order(a.num_nodes);
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int32_t x, int32_t y) {
+    return output.goal_logits[a.first_node + x] > output.goal_logits[a.first_node + y];
+  });
+  const double along = selection.AlongRadius(a.speed_mps);
+  std::vector<Goal> accepted;
+  GreedySelect(input, actor, output, order, num_modes, selection, along, accepted);
+  if (selection.stay_speed_mps > 0.0 && a.speed_mps < selection.stay_speed_mps) {
+    Goal stay;
+    stay.node = -1;
+    stay.stay = true;
+    stay.position = Vec2(0, 0);
+    stay.logit = -INFINITY;
+    bool any = false;
+    for (const Goal& g : accepted) {
+      if (g.position.norm() < selection.stay_radius_m) {
+        any = true;
+        stay.score += g.score;
+        stay.logit = std::max(stay.logit, g.logit);
+      }
+    }
+    if (any) {
+      // The stay goal first; it suppresses the goals it replaces.
+      accepted = {stay};
+      GreedySelect(input, actor, output, order, num_modes, selection, along, accepted);
+    }
+  }
+  // By score (node goals' scores follow their logits, which break exact
+  // ties), a stay goal first.
+  std::stable_sort(accepted.begin(), accepted.end(), [](const Goal& x, const Goal& y) {
+    if (x.stay != y.stay) return x.stay;
+    return x.score != y.score ? x.score > y.score : x.logit > y.logit;
+  });
   return accepted;
+}
+
+std::vector<Goal> SelectGoals(const SceneInput& input, int actor, const NetworkOutput& output,
+                              int num_modes, double dedup_m) {
+  return SelectGoals(input, actor, output, num_modes, GoalSelection{.dedup_m = dedup_m});
 }
 
 absl::StatusOr<Proposal> ProposeTrajectory(const Vec2& goal, double goal_heading, double speed_mps,
@@ -204,7 +277,7 @@ absl::StatusOr<std::vector<ActorForecast>> Decode(const NetworkWeights& weights,
 #pragma omp parallel for schedule(dynamic, 1) if (actors.size() > 1)
   for (size_t i = 0; i < actors.size(); ++i) {
     const int a = actors[i];
-    goals[i] = SelectGoals(input, a, output, num_modes, config.goal_dedup_m);
+    goals[i] = SelectGoals(input, a, output, num_modes, GoalSelection::Of(config));
     for (const Goal& g : goals[i]) {
       auto p = ProposeTrajectory(g.position, g.heading, input.actors[a].speed_mps, config);
       if (!p.ok()) {
@@ -258,9 +331,9 @@ absl::StatusOr<std::vector<ActorForecast>> Decode(const NetworkWeights& weights,
       ModeForecast mode;
       for (const Vec2& q : points) mode.positions.push_back(ToMap(actor.frame, q));
       mode.goal = ToMap(actor.frame, g.position);
-      mode.goal_node = actor.roi.nodes[g.node];
+      mode.goal_node = g.stay ? -1 : actor.roi.nodes[g.node];
       mode.rule = p.bezier.rule;
-      mode.probability = Sigmoid(g.logit);
+      mode.probability = g.score;
       total += mode.probability;
       f.modes.push_back(std::move(mode));
     }

@@ -2,15 +2,21 @@
 // written once over the scalar type (float serves and trains, double checks
 // gradients). Every parallel loop cuts rows into fixed chunks and every sum
 // across rows is formed in a fixed order, so results do not depend on the
-// thread count.
+// thread count. The matrix products go through MultiplyRows and the helpers
+// below it, which take the bf16 kernel (bf16_gemm.h) where the caller hands
+// them a usable bf16 copy (float weights packed by PackBf16Products) and
+// Eigen otherwise, on the same chunks either way.
 #ifndef LANERCNN_MODEL_SRC_KERNELS_H_
 #define LANERCNN_MODEL_SRC_KERNELS_H_
 
 #include <cmath>
 #include <cstdint>
+#include <memory>
+#include <type_traits>
 
 #include <Eigen/Core>
 
+#include "bf16_gemm.h"
 #include "lanercnn/model/lane_conv.h"
 #include "parallel.h"
 
@@ -52,24 +58,70 @@ void LayerNormRowsAt(RowMatrixT<T>& x, const LayerNormWeightsT<T>& w, LayerNormT
   });
 }
 
+// The forward (input-gradient) copy of Usable(packed, w), or null.
+template <typename T, typename Matrix>
+const Bf16Matrix* ForwardBf16(const std::shared_ptr<const Bf16Weights>& packed, const Matrix& w) {
+  const Bf16Weights* p = Usable<T>(packed, w);
+  return p != nullptr ? &p->forward : nullptr;
+}
+template <typename T, typename Matrix>
+const Bf16Matrix* TransposedBf16(const std::shared_ptr<const Bf16Weights>& packed,
+                                 const Matrix& w) {
+  const Bf16Weights* p = Usable<T>(packed, w);
+  return p != nullptr ? &p->transposed : nullptr;
+}
+
+// out = x w (kAccumulate: out += x w), `out` already sized: through the bf16
+// kernel when `packed` is w's bf16 copy (only float weights have one),
+// Eigen's product otherwise.
+template <bool kAccumulate = false, typename Left, typename Right, typename Out>
+void MultiplyRows(const Left& x, const Right& w, const Bf16Matrix* packed, Out&& out) {
+  if constexpr (std::is_same_v<typename std::decay_t<Out>::Scalar, float>) {
+    if (packed != nullptr) {
+      Bf16Multiply(x, *packed, out, kAccumulate);
+      return;
+    }
+  }
+  if constexpr (kAccumulate) {
+    out.noalias() += x * w;
+  } else {
+    out.noalias() = x * w;
+  }
+}
+
+// partial += a^T b on one chunk's rows, in bf16 when `bf16` (float only).
+template <typename Left, typename Right, typename Out>
+void AddTransposedChunk(const Left& a, const Right& b, bool bf16, Out&& partial) {
+  if constexpr (std::is_same_v<typename std::decay_t<Out>::Scalar, float>) {
+    if (bf16) {
+      Bf16AddTransposedProduct(a, b, partial);
+      return;
+    }
+  }
+  partial.noalias() += a.transpose() * b;
+}
+
 // total += a^T b (a and b with the same rows): the weight gradient of a
-// linear map, one GEMM per chunk of rows.
+// linear map, one GEMM per chunk of rows; in bf16 when `bf16` (the map's
+// weight has a usable bf16 copy).
 template <typename T, typename Left, typename Right>
-void AddTransposedProduct(const Left& a, const Right& b, RowMatrixT<T>& total) {
+void AddTransposedProduct(const Left& a, const Right& b, RowMatrixT<T>& total, bool bf16) {
   SumOverRowChunks(a.rows(), 4 * kRowChunk, total,
                    [&](int64_t begin, int64_t end, RowMatrixT<T>& partial) {
-                     partial.noalias() += a.middleRows(begin, end - begin).transpose() *
-                                          b.middleRows(begin, end - begin);
+                     AddTransposedChunk(a.middleRows(begin, end - begin),
+                                        b.middleRows(begin, end - begin), bf16, partial);
                    });
 }
 
-// grad_y W^T: the input gradient of x W, in row chunks.
+// grad_y W^T: the input gradient of x W, in row chunks; through the bf16
+// kernel when `transposed` is W^T's bf16 copy.
 template <typename T, typename Weight>
-RowMatrixT<T> TimesTransposed(const RowMatrixT<T>& grad_y, const Weight& weight) {
+RowMatrixT<T> TimesTransposed(const RowMatrixT<T>& grad_y, const Weight& weight,
+                              const Bf16Matrix* transposed) {
   RowMatrixT<T> grad_x(grad_y.rows(), weight.rows());
   ForEachRowChunk(grad_y.rows(), 4 * kRowChunk, [&](int64_t begin, int64_t end) {
-    grad_x.middleRows(begin, end - begin).noalias() =
-        grad_y.middleRows(begin, end - begin) * weight.transpose();
+    MultiplyRows(grad_y.middleRows(begin, end - begin), weight.transpose(), transposed,
+                 grad_x.middleRows(begin, end - begin));
   });
   return grad_x;
 }

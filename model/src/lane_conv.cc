@@ -181,15 +181,19 @@ absl::Status LaneConvForward(const LaneConvWeightsT<T>& w, const IncomingEdges& 
     tape->norm2.Resize(features.rows(), c);
   }
   RowMatrixT<T> out(features.rows(), c);
+  const Bf16Matrix* stacked_bf16 = ForwardBf16<T>(w.stacked_bf16, w.stacked);
+  const Bf16Matrix* out_bf16 = ForwardBf16<T>(w.out_bf16, w.out);
   ForEachRowChunk(features.rows(), kRowChunk, [&](int64_t begin, int64_t end) {
     const Eigen::Index rows = end - begin;
     thread_local RowMatrixT<T> aggregate, y, z;
     GatherAggregate(features, graph, begin, end, aggregate);
-    y.noalias() = aggregate * w.stacked;
+    y.resize(rows, c);
+    MultiplyRows(aggregate, w.stacked, stacked_bf16, y);
     LayerNormRowsAt(y, w.norm1, tape ? &tape->norm1 : nullptr, begin);
     y = y.cwiseMax(T(0));
     if (tape != nullptr) tape->hidden.middleRows(begin, rows) = y;
-    z.noalias() = y * w.out;
+    z.resize(rows, c);
+    MultiplyRows(y, w.out, out_bf16, z);
     LayerNormRowsAt(z, w.norm2, tape ? &tape->norm2 : nullptr, begin);
     out.middleRows(begin, rows) = (z + features.middleRows(begin, rows)).cwiseMax(T(0));
   });
@@ -225,17 +229,19 @@ absl::Status LaneConvBackward(const LaneConvWeightsT<T>& w, const IncomingEdges&
   ReluBackwardInPlace(tape.output, grad_features);
   RowMatrixT<T> grad_z = grad_features;
   LayerNormBackward(w.norm2, tape.norm2, grad_z, grad.norm2);
-  AddTransposedProduct<T>(tape.hidden, grad_z, grad.out);
-  RowMatrixT<T> grad_y = TimesTransposed(grad_z, w.out);
+  AddTransposedProduct<T>(tape.hidden, grad_z, grad.out, Usable<T>(w.out_bf16, w.out) != nullptr);
+  RowMatrixT<T> grad_y = TimesTransposed(grad_z, w.out, TransposedBf16<T>(w.out_bf16, w.out));
   ReluBackwardInPlace(tape.hidden, grad_y);
   LayerNormBackward(w.norm1, tape.norm1, grad_y, grad.norm1);
 
   // dW_stacked = aggregate^T dY, the aggregate gathered again a chunk at a time.
+  const bool stacked_bf16 = Usable<T>(w.stacked_bf16, w.stacked) != nullptr;
   SumOverRowChunks(n, kRowChunk, grad.stacked,
                    [&](int64_t begin, int64_t end, RowMatrixT<T>& partial) {
                      thread_local RowMatrixT<T> aggregate;
                      GatherAggregate(tape.input, graph, begin, end, aggregate);
-                     partial.noalias() += aggregate.transpose() * grad_y.middleRows(begin, end - begin);
+                     AddTransposedChunk(aggregate, grad_y.middleRows(begin, end - begin),
+                                        stacked_bf16, partial);
                    });
   // dF_v = dY_v W_self^T + sum_r (sum over u receiving from v by r of dY_u) W_r^T:
   // the forward's gather over the reversed edges, times the blocks transposed.
@@ -243,10 +249,12 @@ absl::Status LaneConvBackward(const LaneConvWeightsT<T>& w, const IncomingEdges&
   for (int r = 0; r <= w.relations(); ++r) {
     blocks_transposed.middleRows(r * c, c) = w.stacked.middleRows(r * c, c).transpose();
   }
+  const Bf16Matrix* blocks_bf16 = TransposedBf16<T>(w.stacked_bf16, w.stacked);
   ForEachRowChunk(n, kRowChunk, [&](int64_t begin, int64_t end) {
     thread_local RowMatrixT<T> aggregate;
     GatherAggregate(grad_y, reversed, begin, end, aggregate);
-    grad_features.middleRows(begin, end - begin).noalias() += aggregate * blocks_transposed;
+    MultiplyRows</*kAccumulate=*/true>(aggregate, blocks_transposed, blocks_bf16,
+                                       grad_features.middleRows(begin, end - begin));
   });
   return absl::OkStatus();
 }

@@ -53,7 +53,7 @@ RowMatrixT<T> LinearT<T>::Apply(const RowMatrixT<T>& x) const {
   RowMatrixT<T> y(x.rows(), out());
   ForEachRowChunk(x.rows(), 4 * kRowChunk, [&](int64_t begin, int64_t end) {
     auto rows = y.middleRows(begin, end - begin);
-    rows.noalias() = x.middleRows(begin, end - begin) * weight;
+    MultiplyRows(x.middleRows(begin, end - begin), weight, ForwardBf16<T>(bf16, weight), rows);
     if (bias.size() > 0) rows.rowwise() += bias.transpose();
   });
   return y;
@@ -62,9 +62,9 @@ RowMatrixT<T> LinearT<T>::Apply(const RowMatrixT<T>& x) const {
 template <typename T>
 RowMatrixT<T> LinearBackward(const LinearT<T>& l, const RowMatrixT<T>& x,
                              const RowMatrixT<T>& grad_y, LinearT<T>& grad) {
-  AddTransposedProduct<T>(x, grad_y, grad.weight);
+  AddTransposedProduct<T>(x, grad_y, grad.weight, Usable<T>(l.bf16, l.weight) != nullptr);
   if (l.bias.size() > 0) AddColumnSums(grad_y, grad.bias);
-  return TimesTransposed(grad_y, l.weight);
+  return TimesTransposed(grad_y, l.weight, TransposedBf16<T>(l.bf16, l.weight));
 }
 
 template <typename T>
@@ -105,13 +105,15 @@ RowMatrixT<T> Mlp2T<T>::Apply(const RowMatrixT<T>& x, Mlp2Tape<T>* tape) const {
   RowMatrixT<T> y(x.rows(), fc2.out());
   ForEachRowChunk(x.rows(), 4 * kRowChunk, [&](int64_t begin, int64_t end) {
     thread_local RowMatrixT<T> h;
-    h.noalias() = x.middleRows(begin, end - begin) * fc1.weight;
+    h.resize(end - begin, fc1.out());
+    MultiplyRows(x.middleRows(begin, end - begin), fc1.weight, ForwardBf16<T>(fc1.bf16, fc1.weight),
+                 h);
     h.rowwise() += fc1.bias.transpose();
     LayerNormRowsAt(h, norm, tape ? &tape->norm : nullptr, begin);
     ReluInPlace(h);
     if (tape != nullptr) tape->hidden.middleRows(begin, end - begin) = h;
     auto rows = y.middleRows(begin, end - begin);
-    rows.noalias() = h * fc2.weight;
+    MultiplyRows(h, fc2.weight, ForwardBf16<T>(fc2.bf16, fc2.weight), rows);
     rows.rowwise() += fc2.bias.transpose();
   });
   return y;
@@ -150,9 +152,12 @@ RowMatrixT<T> LanePoolForward(const LanePoolWeightsT<T>& w, const RowMatrixT<T>&
   }
   // [f_k, pose] W1 = f_k W1[:C] + pose W1[C:]: the feature part once per source.
   RowMatrixT<T> projected(sources.rows(), c);
+  const auto feature_weight = w.a.fc1.weight.topRows(feature_rows);
+  const Bf16Matrix* feature_bf16 = ForwardBf16<T>(w.a.fc1.bf16, feature_weight);
+  const Bf16Matrix* message_bf16 = ForwardBf16<T>(w.a.fc2.bf16, w.a.fc2.weight);
   ForEachRowChunk(sources.rows(), 4 * kRowChunk, [&](int64_t begin, int64_t end) {
-    projected.middleRows(begin, end - begin).noalias() =
-        sources.middleRows(begin, end - begin) * w.a.fc1.weight.topRows(feature_rows);
+    MultiplyRows(sources.middleRows(begin, end - begin), feature_weight, feature_bf16,
+                 projected.middleRows(begin, end - begin));
   });
   RowMatrixT<T> pooled = RowMatrixT<T>::Zero(pairs.num_targets, c);
   // Messages of pairs [pb, pe), summed into their targets (in pair order).
@@ -169,7 +174,8 @@ RowMatrixT<T> LanePoolForward(const LanePoolWeightsT<T>& w, const RowMatrixT<T>&
     LayerNormRowsAt(h, w.a.norm, tape ? &tape->norm : nullptr, first);
     ReluInPlace(h);
     if (tape != nullptr) tape->hidden.middleRows(first, n) = h;
-    messages.noalias() = h * w.a.fc2.weight;
+    messages.resize(n, w.a.fc2.out());
+    MultiplyRows(h, w.a.fc2.weight, message_bf16, messages);
     messages.rowwise() += w.a.fc2.bias.transpose();
     for (Eigen::Index p = 0; p < n; ++p) pooled.row(pairs.target[pb + p]) += messages.row(p);
   };
@@ -206,13 +212,16 @@ RowMatrixT<T> LanePoolBackward(const LanePoolWeightsT<T>& w, const PoolPairs& pa
   AddColumnSums(grad_h, grad.a.fc1.bias);
   const RowMatrixT<T> pose = pairs.pose.template cast<T>();
   RowMatrixT<T> grad_pose_rows = RowMatrixT<T>::Zero(kPoseDim, c);
-  AddTransposedProduct<T>(pose, grad_h, grad_pose_rows);
+  AddTransposedProduct<T>(pose, grad_h, grad_pose_rows, /*bf16=*/false);  // Data: kept exact.
   grad.a.fc1.weight.bottomRows(kPoseDim) += grad_pose_rows;
   const RowMatrixT<T> grad_projected = SumRowsByIndex(grad_h, pairs.source, tape.sources.rows());
   RowMatrixT<T> grad_feature_rows = RowMatrixT<T>::Zero(feature_rows, c);
-  AddTransposedProduct<T>(tape.sources, grad_projected, grad_feature_rows);
+  const auto feature_weight = w.a.fc1.weight.topRows(feature_rows);
+  AddTransposedProduct<T>(tape.sources, grad_projected, grad_feature_rows,
+                          Usable<T>(w.a.fc1.bf16, feature_weight) != nullptr);
   grad.a.fc1.weight.topRows(feature_rows) += grad_feature_rows;
-  return TimesTransposed(grad_projected, w.a.fc1.weight.topRows(feature_rows));
+  return TimesTransposed(grad_projected, feature_weight,
+                         TransposedBf16<T>(w.a.fc1.bf16, feature_weight));
 }
 
 template <typename T>
@@ -256,7 +265,8 @@ RowMatrixT<T> Conv1dForward(const Conv1dLayerT<T>& layer, const RowMatrixT<T>& x
   RowMatrixT<T> y(columns.rows(), layer.weight.cols());
   ForEachRowChunk(columns.rows(), kRowChunk, [&](int64_t begin, int64_t end) {
     auto rows = y.middleRows(begin, end - begin);
-    rows.noalias() = columns.middleRows(begin, end - begin) * layer.weight;
+    MultiplyRows(columns.middleRows(begin, end - begin), layer.weight,
+                 ForwardBf16<T>(layer.bf16, layer.weight), rows);
     rows.rowwise() += layer.bias.transpose();
   });
   LayerNormRows(y, layer.norm, tape ? &tape->norm : nullptr);
@@ -279,9 +289,11 @@ RowMatrixT<T> Conv1dBackward(const Conv1dLayerT<T>& layer, const Conv1dTape<T>& 
   RowMatrixT<T> grad_y = grad_output;
   ReluBackwardInPlace(tape.output, grad_y);
   LayerNormBackward(layer.norm, tape.norm, grad_y, grad.norm);
-  AddTransposedProduct<T>(tape.columns, grad_y, grad.weight);
+  AddTransposedProduct<T>(tape.columns, grad_y, grad.weight,
+                          Usable<T>(layer.bf16, layer.weight) != nullptr);
   AddColumnSums(grad_y, grad.bias);
-  const RowMatrixT<T> grad_columns = TimesTransposed(grad_y, layer.weight);
+  const RowMatrixT<T> grad_columns =
+      TimesTransposed(grad_y, layer.weight, TransposedBf16<T>(layer.bf16, layer.weight));
   // col2im, the im2col's loops with the copy turned around.
   RowMatrixT<T> grad_x = RowMatrixT<T>::Zero(static_cast<Eigen::Index>(items) * length, c);
   for (int i = 0; i < items; ++i) {

@@ -29,7 +29,12 @@ const base::JsonFields<ModelConfig>& Fields() {
         .Number("interactor_radius_m", &ModelConfig::interactor_radius_m, 0.01, 100.0)
         .Number("refine_radius_m", &ModelConfig::refine_radius_m, 0.01, 100.0)
         .Integer("num_modes", &ModelConfig::num_modes, 1, 64)
-        .Number("goal_dedup_m", &ModelConfig::goal_dedup_m, 0.0, 100.0);
+        .Number("goal_dedup_m", &ModelConfig::goal_dedup_m, 0.0, 100.0)
+        .Number("goal_nms_across_m", &ModelConfig::goal_nms_across_m, 0.0, 100.0)
+        .Number("goal_nms_along_m", &ModelConfig::goal_nms_along_m, 0.0, 100.0)
+        .Number("goal_nms_along_fast_m", &ModelConfig::goal_nms_along_fast_m, 0.0, 100.0)
+        .Number("stay_speed_mps", &ModelConfig::stay_speed_mps, 0.0, 100.0)
+        .Number("stay_radius_m", &ModelConfig::stay_radius_m, 0.0, 100.0);
     return f;
   }();
   return *fields;

@@ -7,6 +7,7 @@
 
 #include "absl/strings/str_format.h"
 #include "kernels.h"
+#include "lanercnn/model/bf16_products.h"
 #include "lanercnn/model/scene_input.h"
 
 namespace lanercnn::model {
@@ -125,6 +126,8 @@ NetworkWeightsT<T> NetworkWeightsT<T>::Random(const ModelConfig& config, uint32_
 template <typename T>
 NetworkWeightsT<T> ZerosLike(const NetworkWeightsT<T>& like) {
   NetworkWeightsT<T> zeros = like;
+  // A gradient holder multiplies nothing: it does not keep the weights' bf16 copies.
+  if constexpr (std::is_same_v<T, float>) DropBf16Products(zeros);
   for (ParamRefT<T>& p : zeros.Parameters()) {
     if (p.vector != nullptr) {
       p.vector->setZero();
@@ -509,7 +512,8 @@ absl::Status NetworkBackward(const NetworkWeightsT<T>& w, const SceneInput& in,
   // The features are data: fc1 gets its weight gradients, and no input gradient is formed.
   RowMatrixT<T> widened;
   AddTransposedProduct<T>(InScalar<T>(in.node_features, widened), grad_hidden,
-                          grad.input_fc1.weight);
+                          grad.input_fc1.weight,
+                          Usable<T>(w.input_fc1.bf16, w.input_fc1.weight) != nullptr);
   AddColumnSums(grad_hidden, grad.input_fc1.bias);
   return absl::OkStatus();
 }

@@ -80,6 +80,146 @@ TEST(DecodeTest, DropsTheLowerScoredOfTwoCloseGoalsAndFillsFromTheDropped) {
   for (size_t i = 1; i < all.size(); ++i) EXPECT_GE(all[i - 1].logit, all[i].logit);
 }
 
+// Sets node `k`'s residual so that its goal lies at `p` (actor frame) with
+// heading `heading`.
+void PlaceGoal(Fixture& f, int32_t k, const Vec2& p, double heading = 0.0) {
+  const PoolVector& node = f.input.node_geometry[k];
+  const double c = std::cos(node.heading), s = std::sin(node.heading);
+  const Vec2 d = p - Vec2(node.x, node.y);
+  const double dh = heading - node.heading;
+  f.output.goal_residuals.row(k) << static_cast<float>(c * d.x() + s * d.y()),
+      static_cast<float>(-s * d.x() + c * d.y()), static_cast<float>(std::sin(dh)),
+      static_cast<float>(std::cos(dh));
+}
+
+TEST(DecodeTest, HeadingFrameNmsKeepsALateralAlternativeAndDropsAnAlongPathNeighbour) {
+  Fixture f = Make("decode_nms_frame");
+  const int32_t a = NodeNear(f, 10.0, -0.2), b = NodeNear(f, 12.0, -0.2),
+                c = NodeNear(f, 11.0, -0.2);
+  f.output.goal_logits[a] = 3.f;
+  f.output.goal_logits[b] = 2.f;
+  f.output.goal_logits[c] = 1.f;
+  PlaceGoal(f, a, Vec2(10.0, 0.0));
+  PlaceGoal(f, b, Vec2(12.5, 0.0));  // 2.5 m ahead of a, on its path.
+  PlaceGoal(f, c, Vec2(10.0, 1.5));  // 1.5 m beside a: another path.
+  // Isotropic 2 m: b stays (2.5 m), c goes (1.5 m).
+  const std::vector<Goal> iso = SelectGoals(f.input, 0, f.output, 2, 2.0);
+  ASSERT_EQ(iso.size(), 2u);
+  EXPECT_EQ(iso[1].node, b);
+  // Across 1 m, along 3 m: b is inside the ellipse along a's heading, c
+  // outside it across.
+  const GoalSelection frame{.across_m = 1.0, .along_m = 3.0, .along_fast_m = 3.0};
+  const std::vector<Goal> two = SelectGoals(f.input, 0, f.output, 2, frame);
+  ASSERT_EQ(two.size(), 2u);
+  EXPECT_EQ(two[0].node, a);
+  EXPECT_EQ(two[1].node, c);
+  // The ellipse turns with the accepted goal: a facing north (across is
+  // then x) keeps b, 2.5 m across it, and drops c, 1.5 m along it.
+  PlaceGoal(f, a, Vec2(10.0, 0.0), std::numbers::pi / 2);
+  const std::vector<Goal> turned = SelectGoals(f.input, 0, f.output, 2, frame);
+  ASSERT_EQ(turned.size(), 2u);
+  EXPECT_EQ(turned[1].node, b);
+}
+
+TEST(DecodeTest, AlongRadiusFollowsTheInteractionThresholdsShape) {
+  const GoalSelection s{.across_m = 1.0, .along_m = 1.0, .along_fast_m = 3.0};
+  EXPECT_EQ(s.AlongRadius(0.0), 1.0);
+  EXPECT_EQ(s.AlongRadius(1.4), 1.0);
+  EXPECT_DOUBLE_EQ(s.AlongRadius(6.2), 2.0);  // Half way from 1.4 to 11 m/s.
+  EXPECT_EQ(s.AlongRadius(11.0), 3.0);
+  EXPECT_EQ(s.AlongRadius(30.0), 3.0);
+  // The same pair of goals 1.5 m apart along the path: kept apart at a
+  // crawl, one hypothesis at 11 m/s.
+  Goal first, second;
+  second.position = Vec2(1.5, 0.0);
+  EXPECT_FALSE(s.Suppresses(first, second, s.AlongRadius(1.0)));
+  EXPECT_TRUE(s.Suppresses(first, second, s.AlongRadius(11.0)));
+  // Isotropic when across_m is 0: the distance against dedup_m only.
+  const GoalSelection iso{.dedup_m = 2.0};
+  EXPECT_TRUE(iso.Suppresses(first, second, 100.0));
+  second.position = Vec2(0.0, 2.0);
+  EXPECT_FALSE(iso.Suppresses(first, second, 100.0));
+}
+
+TEST(DecodeTest, StayRuleReplacesGoalsAtThePresentOfASlowActor) {
+  Fixture f = Make("decode_stay");
+  const int32_t near1 = NodeNear(f, 1.0, -0.2), near2 = NodeNear(f, 2.0, -0.2),
+                ahead = NodeNear(f, 10.0, -0.2), left = NodeNear(f, 12.0, 3.3);
+  f.output.goal_logits[near1] = 1.f;
+  f.output.goal_logits[ahead] = 2.f;
+  f.output.goal_logits[near2] = 0.5f;
+  f.output.goal_logits[left] = 0.f;
+  PlaceGoal(f, near1, Vec2(0.6, 0.0));
+  PlaceGoal(f, near2, Vec2(-0.3, 0.4));
+  // A 0.5 m NMS keeps both near goals among the three selected (only selected
+  // goals are replaced).
+  const GoalSelection stay{.dedup_m = 0.5, .stay_speed_mps = 0.5, .stay_radius_m = 1.0};
+  const auto sigmoid = [](float x) { return 1.0 / (1.0 + std::exp(-static_cast<double>(x))); };
+
+  f.input.actors[0].speed_mps = 0.2;
+  const std::vector<Goal> slow = SelectGoals(f.input, 0, f.output, 3, stay);
+  ASSERT_EQ(slow.size(), 3u);
+  // near1 and near2 (both within 1 m of the present) become one stay goal at
+  // the present with their summed score, first; the freed slot goes to the
+  // next goal.
+  EXPECT_TRUE(slow[0].stay);
+  EXPECT_EQ(slow[0].node, -1);
+  EXPECT_EQ(slow[0].position, Vec2(0, 0));
+  EXPECT_NEAR(slow[0].score, sigmoid(1.f) + sigmoid(0.5f), 1e-6);
+  EXPECT_EQ(slow[1].node, ahead);
+  EXPECT_EQ(slow[2].node, left);
+
+  // Only one goal near the present, and not the top one: the stay goal
+  // takes its score and is still first.
+  f.output.goal_logits[near2] = -10.f;
+  const std::vector<Goal> one = SelectGoals(f.input, 0, f.output, 3, stay);
+  ASSERT_EQ(one.size(), 3u);
+  EXPECT_TRUE(one[0].stay);
+  EXPECT_NEAR(one[0].score, sigmoid(1.f), 1e-6);
+  EXPECT_EQ(one[1].node, ahead);
+  // A goal within the radius that the first selection did not take (0.5 m
+  // NMS: near2 0.45 m from near1) is replaced too, not selected again.
+  f.output.goal_logits[near2] = 0.5f;
+  PlaceGoal(f, near2, Vec2(0.2, 0.2));
+  for (const Goal& g : SelectGoals(f.input, 0, f.output, 3, stay)) EXPECT_NE(g.node, near2);
+
+  // At or above stay_speed_mps, or with the rule off, the goals are the
+  // network's.
+  f.input.actors[0].speed_mps = 0.5;
+  for (const Goal& g : SelectGoals(f.input, 0, f.output, 3, stay)) EXPECT_FALSE(g.stay);
+  f.input.actors[0].speed_mps = 0.2;
+  for (const Goal& g : SelectGoals(f.input, 0, f.output, 3, 2.0)) EXPECT_FALSE(g.stay);
+  // No selected goal near the present: no stay goal.
+  f.output.goal_logits[near1] = f.output.goal_logits[near2] = -10.f;
+  for (const Goal& g : SelectGoals(f.input, 0, f.output, 3, stay)) EXPECT_FALSE(g.stay);
+}
+
+TEST(DecodeTest, AStayModeStaysAtThePresentPosition) {
+  ModelConfig config;
+  config.use_refinement = false;
+  config.stay_speed_mps = 0.5;
+  Fixture f = Make("decode_stay_mode", config);
+  const int32_t near = NodeNear(f, 1.0, -0.2), ahead = NodeNear(f, 10.0, -0.2);
+  f.output.goal_logits[near] = 2.f;
+  f.output.goal_logits[ahead] = 1.f;
+  PlaceGoal(f, near, Vec2(0.5, 0.0));
+  f.input.actors[0].speed_mps = 0.0;
+  const NetworkWeights w = NetworkWeights::Allocate(config);
+  auto decoded = Decode(w, f.input, f.output, f.window, std::vector<int32_t>{0}, 2);
+  ASSERT_TRUE(decoded.ok()) << decoded.status();
+  const ActorForecast& a = (*decoded)[0];
+  ASSERT_EQ(a.modes.size(), 2u);
+  EXPECT_EQ(a.modes[0].goal_node, -1);
+  // The actor's present pose is (6, 0.2) in the map frame.
+  for (const Vec2& p : a.modes[0].positions) {
+    EXPECT_NEAR(p.x(), 6.0, 1e-9);
+    EXPECT_NEAR(p.y(), 0.2, 1e-9);
+  }
+  const double p0 = 1 / (1 + std::exp(-2.0)), p1 = 1 / (1 + std::exp(-1.0));
+  EXPECT_NEAR(a.modes[0].probability, p0 / (p0 + p1), 1e-6);
+  EXPECT_GE(a.modes[1].goal_node, 0);
+}
+
 TEST(DecodeTest, UnrefinedModesFollowTheProposalsAndProbabilitiesSumToOne) {
   ModelConfig config;
   config.use_refinement = false;

@@ -174,6 +174,15 @@ TEST(ModelConfigTest, JsonRoundTripAndStrictParsing) {
   EXPECT_THAT(ModelConfig::FromJson(R"({"num_scales": 9})").status().message(),
               HasSubstr("outside"));
   EXPECT_FALSE(ModelConfig::FromJson("[1]").ok());
+  // A weights file written before the goal-NMS and stay keys decodes with
+  // today's defaults for them (they are not learned).
+  auto old = ModelConfig::FromJson(R"({"goal_dedup_m": 2.0, "num_modes": 6})");
+  ASSERT_TRUE(old.ok()) << old.status();
+  EXPECT_EQ(old->goal_nms_across_m, ModelConfig{}.goal_nms_across_m);
+  EXPECT_EQ(old->goal_nms_along_m, ModelConfig{}.goal_nms_along_m);
+  EXPECT_EQ(old->goal_nms_along_fast_m, ModelConfig{}.goal_nms_along_fast_m);
+  EXPECT_EQ(old->stay_speed_mps, ModelConfig{}.stay_speed_mps);
+  EXPECT_EQ(old->stay_radius_m, ModelConfig{}.stay_radius_m);
   EXPECT_EQ(CnnLengths(19), (std::vector<int>{19, 10, 5, 3}));
   EXPECT_EQ(CnnLengths(30), (std::vector<int>{30, 15, 8, 4}));
 }

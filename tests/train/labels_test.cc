@@ -235,6 +235,14 @@ TEST(SampleCacheTest, ShardsAreCheckedAgainstTheirKey) {
   const uint64_t k = CacheKey(c, {}, {});
   c.use_interactor = false;
   EXPECT_EQ(CacheKey(c, {}, {}), k);
+  c.num_modes = 3;
+  c.goal_dedup_m = 4.0;
+  c.goal_nms_across_m = 0.5;
+  c.goal_nms_along_m = 3.0;
+  c.goal_nms_along_fast_m = 5.0;
+  c.stay_speed_mps = 1.0;
+  c.stay_radius_m = 2.0;
+  EXPECT_EQ(CacheKey(c, {}, {}), k) << "a decoding field changed the sample cache key";
   c.roi_buffer_m = 25.0;
   EXPECT_NE(CacheKey(c, {}, {}), k);
   SampleOptions capped;

@@ -6,6 +6,7 @@
 #include <filesystem>
 
 #include "gtest/gtest.h"
+#include "lanercnn/model/bf16_products.h"
 #include "lanercnn/model/safetensors.h"
 #include "initial_weights.h"
 #include "train/train_test_support.h"
@@ -30,8 +31,9 @@ std::vector<std::vector<float>> Values(const model::NetworkWeights& w) {
 }
 
 std::unique_ptr<TrainingBackend> Backend(uint64_t seed, int threads = 1,
-                                         const model::ModelConfig& config = SmallConfig()) {
-  auto b = MakeNativeBackend(config, seed, threads);
+                                         const model::ModelConfig& config = SmallConfig(),
+                                         MatmulPrecision precision = MatmulPrecision::kFp32) {
+  auto b = MakeNativeBackend(config, seed, threads, precision);
   EXPECT_TRUE(b.ok()) << b.status();
   return b.ok() ? *std::move(b) : nullptr;
 }
@@ -130,6 +132,42 @@ TEST(NativeBackendTest, ACheckpointResumesExactlyWhereItStopped) {
   for (int i = 3; i < 6; ++i) Step(*resumed, s, 100 + i);
   // Adam's moments and step count came back too, or these would differ.
   EXPECT_EQ(Values(resumed->Weights()), Values(straight->Weights()));
+}
+
+TEST(NativeBackendTest, ABf16RunResumesExactlyFromItsFp32Checkpoint) {
+  if (!model::Bf16ProductsSupported()) {
+    GTEST_SKIP() << "this CPU has no AVX-512 BF16 (avx512_bf16): bf16 runs fp32 here";
+  }
+  const TrainingSample s = FixtureSample("native_backend_bf16", SmallConfig());
+  const std::string path =
+      (lanercnn::testing::MakeTempDir("native_backend_bf16") / "ckpt.safetensors").string();
+  const auto bf16 = MatmulPrecision::kBf16;
+  auto straight = Backend(4, 1, SmallConfig(), bf16);
+  auto fp32 = Backend(4);
+  for (int i = 0; i < 6; ++i) {
+    Step(*straight, s, 100 + i);
+    Step(*fp32, s, 100 + i);
+  }
+  EXPECT_NE(Values(straight->Weights()), Values(fp32->Weights())) << "bf16 did not run";
+  // Weights() is fp32 without bf16 copies: what validation and serving get.
+  EXPECT_EQ(model::CountBf16Products(straight->Weights()), 0);
+
+  auto first = Backend(4, 1, SmallConfig(), bf16);
+  for (int i = 0; i < 3; ++i) Step(*first, s, 100 + i);
+  TrainerState state;
+  state.step = 3;
+  ASSERT_TRUE(first->SaveCheckpoint(path, state).ok());
+  // Other initial weights, packed: the copies must be made again from the file's.
+  auto resumed = Backend(99, 1, SmallConfig(), bf16);
+  TrainerState loaded;
+  ASSERT_TRUE(resumed->LoadCheckpoint(path, loaded).ok());
+  EXPECT_EQ(Values(resumed->Weights()), Values(first->Weights()));
+  for (int i = 3; i < 6; ++i) Step(*resumed, s, 100 + i);
+  EXPECT_EQ(Values(resumed->Weights()), Values(straight->Weights()));
+  // The checkpoint holds the fp32 master weights: an fp32 run reads it as they were.
+  auto switched = Backend(98);
+  ASSERT_TRUE(switched->LoadCheckpoint(path, loaded).ok());
+  EXPECT_EQ(Values(switched->Weights()), Values(first->Weights()));
 }
 
 TEST(NativeBackendTest, CheckpointsThatDoNotFitAreRefusedAndChangeNothing) {

@@ -30,6 +30,21 @@ TEST(TrainConfigTest, BackendIsNativeByDefaultAndNamed) {
   EXPECT_THAT(std::string(bad.status().message()), ::testing::HasSubstr("\"backend\""));
 }
 
+TEST(TrainConfigTest, MatmulPrecisionIsFp32ByDefaultAndNamed) {
+  auto c = TrainConfig::FromJson("{}");
+  ASSERT_TRUE(c.ok()) << c.status();
+  EXPECT_EQ(c->matmul_precision, "fp32");
+  auto b = TrainConfig::FromJson(R"({"matmul_precision": "bf16"})");
+  ASSERT_TRUE(b.ok()) << b.status();
+  EXPECT_EQ(b->matmul_precision, "bf16");
+  auto again = TrainConfig::FromJson(b->ToJson());
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_EQ(again->matmul_precision, "bf16");
+  auto bad = TrainConfig::FromJson(R"({"matmul_precision": "fp16"})");
+  EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(bad.status().message()), ::testing::HasSubstr("\"matmul_precision\""));
+}
+
 TEST(TrainerTest, ATorchConfigWithoutTheTorchBackendSaysHowToGetIt) {
   TrainConfig c;
   c.backend = "torch";

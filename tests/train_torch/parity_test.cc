@@ -59,7 +59,8 @@ std::vector<std::vector<std::vector<model::Vec2>>> TwinTrajectories(
   for (size_t a = 0; a < in.actors.size(); ++a) {
     actors.push_back(static_cast<int>(a));
     std::vector<model::Proposal> ps;
-    for (const model::Goal& g : model::SelectGoals(in, a, eo, modes, c.goal_dedup_m)) {
+    for (const model::Goal& g :
+         model::SelectGoals(in, a, eo, modes, model::GoalSelection::Of(c))) {
       auto p = model::ProposeTrajectory(g.position, g.heading, in.actors[a].speed_mps, c);
       EXPECT_TRUE(p.ok()) << p.status();
       ps.push_back(*p);

@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 
 #include "absl/strings/str_format.h"
+#include "lanercnn/model/bf16_products.h"
 #include "lanercnn/model/safetensors.h"
 #include "initial_weights.h"
 #include "native_adam.h"
@@ -29,18 +30,22 @@ void SetZero(model::NetworkWeights& w) {
 
 class NativeBackend final : public TrainingBackend {
  public:
-  NativeBackend(model::NetworkWeights weights, int threads)
+  NativeBackend(model::NetworkWeights weights, int threads, MatmulPrecision precision)
       : weights_(std::move(weights)),
         grads_(model::ZerosLike(weights_)),
         adam_(weights_),
-        threads_(threads) {}
+        threads_(threads),
+        bf16_(precision == MatmulPrecision::kBf16 && model::Bf16ProductsSupported()) {
+    RefreshBf16();
+  }
 
   std::string Describe() const override {
     return absl::StrFormat(
         "native backend: %d data-parallel workers (single-threaded kernels each), Eigen %d.%d.%d, "
-        "%s",
+        "%s, matrix products %s",
         threads_, EIGEN_WORLD_VERSION, EIGEN_MAJOR_VERSION, EIGEN_MINOR_VERSION,
-        Eigen::SimdInstructionSetsInUse());
+        Eigen::SimdInstructionSetsInUse(),
+        bf16_ ? "bf16 (AVX-512 BF16, fp32 accumulation and master weights)" : "fp32");
   }
   const model::ModelConfig& config() const override { return weights_.config; }
   int64_t NumParameters() const override {
@@ -59,11 +64,16 @@ class NativeBackend final : public TrainingBackend {
     if (!std::isfinite(r->loss.total)) return stats;
     NativeAdam::ClipGradNorm(grads_, options.grad_clip_norm);
     adam_.Step(weights_, grads_, options.learning_rate);
+    RefreshBf16();
     stats.updated = true;
     return stats;
   }
 
-  model::NetworkWeights Weights() const override { return weights_; }
+  model::NetworkWeights Weights() const override {
+    model::NetworkWeights copy = weights_;
+    model::DropBf16Products(copy);  // Validation and serving run fp32.
+    return copy;
+  }
 
   absl::Status SetWeights(const model::NetworkWeights& weights) override {
     if (weights.config.ToJson() != weights_.config.ToJson()) {
@@ -72,6 +82,7 @@ class NativeBackend final : public TrainingBackend {
                           weights_.config.ToJson()));
     }
     weights_ = weights;
+    RefreshBf16();
     return absl::OkStatus();
   }
 
@@ -88,24 +99,31 @@ class NativeBackend final : public TrainingBackend {
       return s;
     }
     adam_.set_steps(steps);
+    RefreshBf16();
     return absl::OkStatus();
   }
 
  private:
+  // The bf16 copies are a snapshot of weights_: made again whenever it changes.
+  void RefreshBf16() {
+    if (bf16_) model::PackBf16Products(weights_);
+  }
+
   model::NetworkWeights weights_;
   model::NetworkWeights grads_;
   NativeAdam adam_;
   int threads_;
+  bool bf16_;  // bf16 asked for and supported.
 };
 
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<TrainingBackend>> MakeNativeBackend(
-    const model::ModelConfig& config, uint64_t seed, int threads) {
+    const model::ModelConfig& config, uint64_t seed, int threads, MatmulPrecision precision) {
   if (threads < 1) {
     return absl::InvalidArgumentError(absl::StrFormat("threads must be >= 1, got %d", threads));
   }
-  return std::make_unique<NativeBackend>(InitialWeights(config, seed), threads);
+  return std::make_unique<NativeBackend>(InitialWeights(config, seed), threads, precision);
 }
 
 absl::Status WriteCheckpoint(const std::string& path, const model::NetworkWeights& params,

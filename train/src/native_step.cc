@@ -1,5 +1,6 @@
 #include "lanercnn/train/native_step.h"
 
+#include <malloc.h>
 #include <omp.h>
 
 #include <algorithm>
@@ -53,6 +54,11 @@ std::vector<size_t> LargestFirst(std::span<const TrainingSample* const> batch) {
 }
 
 }  // namespace
+
+void KeepFreedMemoryInHeap() {
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);  // glibc's largest: blocks below it come from the heap.
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+}
 
 void AddGradients(model::NetworkWeights& from, model::NetworkWeights& into) {
   std::vector<model::ParamRef> a = from.Parameters(), b = into.Parameters();

@@ -382,9 +382,16 @@ uint64_t CacheKey(const model::ModelConfig& config, const scenes::WindowOptions&
   c.use_shortcut = c.use_interactor = c.use_refinement = true;
   c.num_modes = model::ModelConfig{}.num_modes;
   c.goal_dedup_m = model::ModelConfig{}.goal_dedup_m;
+  // Decoding fields that came after the first keyed caches are left out of
+  // the hash, so those caches (hours of preparation) keep their keys.
+  nlohmann::json model = nlohmann::json::parse(c.ToJson());
+  for (const char* decoding : {"goal_nms_across_m", "goal_nms_along_m", "goal_nms_along_fast_m",
+                               "stay_speed_mps", "stay_radius_m"}) {
+    model.erase(decoding);
+  }
   nlohmann::json j = {
       {"version", kSampleCacheVersion},
-      {"model", nlohmann::json::parse(c.ToJson())},
+      {"model", model},
       {"windows",
        {windows.past_steps, windows.future_steps, windows.dt, windows.stride_steps,
         static_cast<int>(windows.targets), windows.max_windows_per_track, windows.seed,

@@ -36,6 +36,7 @@ const base::JsonFields<TrainConfig>& Fields() {
         .Number("grad_clip_norm", &TrainConfig::grad_clip_norm, 0.0, 1e9)
         .Integer("threads", &TrainConfig::threads, 1, 256)
         .Text("backend", &TrainConfig::backend)
+        .Text("matmul_precision", &TrainConfig::matmul_precision)
         .Text("out_dir", &TrainConfig::out_dir)
         .Number("checkpoint_minutes", &TrainConfig::checkpoint_minutes, 0.0, 1e6)
         .Integer("val_every_steps", &TrainConfig::val_every_steps, 0, kMany)
@@ -80,6 +81,11 @@ absl::StatusOr<TrainConfig> TrainConfig::FromJson(std::string_view text) {
   if (c.backend != "native" && c.backend != "torch") {
     return absl::InvalidArgumentError(absl::StrFormat(
         "train config: \"backend\" = \"%s\": must be \"native\" or \"torch\"", c.backend));
+  }
+  if (c.matmul_precision != "fp32" && c.matmul_precision != "bf16") {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "train config: \"matmul_precision\" = \"%s\": must be \"fp32\" or \"bf16\"",
+        c.matmul_precision));
   }
   return c;
 }

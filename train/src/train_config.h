@@ -53,6 +53,10 @@ struct TrainConfig {
   // "native": the engine's own kernels (native_backend.h); "torch": the
   // libtorch twin (only in builds with -DLANERCNN_BUILD_TRAINER=ON).
   std::string backend = "native";
+  // The native step's matrix products: "fp32", or "bf16" (bf16 operands, fp32
+  // accumulation and master weights; where the CPU has AVX-512 BF16, else
+  // the run logs it and stays fp32). Checkpoints are fp32 either way.
+  std::string matmul_precision = "fp32";
 
   // Output.
   std::string out_dir = "out/train/run";  // checkpoint.safetensors, best.safetensors, log.

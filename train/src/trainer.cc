@@ -12,6 +12,7 @@
 
 #include "absl/strings/str_format.h"
 #include "lanercnn/base/data_path.h"
+#include "lanercnn/model/bf16_products.h"
 #include "dataset.h"
 #include "epoch_order.h"
 #include "native_backend.h"
@@ -81,7 +82,9 @@ absl::StatusOr<DatasetSpec> ValSetSpec(const TrainConfig& c) {
 absl::StatusOr<std::unique_ptr<TrainingBackend>> MakeBackend(const TrainConfig& config,
                                                              const BackendFactory& torch_backend) {
   if (config.backend == "native") {
-    return MakeNativeBackend(config.model, config.seed, config.threads);
+    return MakeNativeBackend(config.model, config.seed, config.threads,
+                             config.matmul_precision == "bf16" ? MatmulPrecision::kBf16
+                                                               : MatmulPrecision::kFp32);
   }
   if (config.backend == "torch") {
     if (!torch_backend) {
@@ -104,6 +107,13 @@ absl::Status RunTraining(const TrainConfig& config, const RunOptions& options) {
   if (!backend.ok()) return backend.status();
   TrainingBackend& net = **backend;
   log(net.Describe());
+  if (config.matmul_precision == "bf16" &&
+      (config.backend != "native" || !model::Bf16ProductsSupported())) {
+    log(config.backend != "native"
+            ? "matmul_precision \"bf16\": only the native backend has bf16 products; running fp32"
+            : "matmul_precision \"bf16\": this CPU has no AVX-512 BF16 (avx512_bf16); running "
+              "fp32 (checkpoints are fp32 either way)");
+  }
   // The engine's own loops during validation (the step sets its workers' own).
   omp_set_num_threads(config.threads);
   auto train_spec = TrainSetSpec(config);

@@ -7,7 +7,6 @@
 //   lanercnn-train export --checkpoint FILE --out FILE.safetensors
 //
 // Progress goes to stderr and is appended to <out_dir>/train.log.
-#include <malloc.h>
 #include <omp.h>
 #include <unistd.h>
 
@@ -23,6 +22,7 @@
 #include "CLI/CLI.hpp"
 #include "absl/strings/str_format.h"
 #include "lanercnn/model/network.h"
+#include "lanercnn/train/native_step.h"
 #include "dataset.h"
 #include "train_config.h"
 #include "trainer.h"
@@ -80,11 +80,7 @@ int main(int argc, char** argv) {
     setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
     execv("/proc/self/exe", argv);  // Only returns on failure: carry on as we are.
   }
-  // Keep freed tensor memory in the heap instead of returning it to the
-  // kernel: every step allocates the same large buffers, and re-faulting
-  // them in cost ~15% of a step.
-  mallopt(M_MMAP_THRESHOLD, 32 << 20);
-  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  train::KeepFreedMemoryInHeap();
   CLI::App app{"lanercnn-train: train LaneRCNN on the engine's own kernels"};
   app.require_subcommand(1);
   std::string config_path, weights, checkpoint, out;

@@ -28,6 +28,7 @@
 #define LANERCNN_MODEL_LANE_CONV_H_
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include <Eigen/Core>
@@ -43,6 +44,10 @@ using RowMatrixT = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMa
 template <typename T>
 using VectorT = Eigen::Matrix<T, Eigen::Dynamic, 1>;
 using RowMatrix = RowMatrixT<float>;
+
+// A weight matrix's bf16 copies for the trainer's bf16 products
+// (bf16_products.h); defined in src/bf16_gemm.h, only the kernels look inside.
+struct Bf16Weights;
 
 // The relation edge sets of a graph, in the model's fixed order: pre hops 1..32,
 // suc hops 1..32, left, right (14 for LaneGCN's scales).
@@ -77,6 +82,9 @@ struct LaneConvWeightsT {
   LayerNormWeightsT<T> norm1;
   RowMatrixT<T> out;      // C x C
   LayerNormWeightsT<T> norm2;
+  // bf16 copies of `stacked` and `out`, made only by PackBf16Products (float).
+  std::shared_ptr<const Bf16Weights> stacked_bf16 = nullptr;
+  std::shared_ptr<const Bf16Weights> out_bf16 = nullptr;
 
   int channels() const { return static_cast<int>(out.rows()); }
   int relations() const { return static_cast<int>(stacked.rows() / out.rows()) - 1; }

@@ -20,6 +20,7 @@
 #define LANERCNN_MODEL_LAYERS_H_
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -50,6 +51,9 @@ template <typename T>
 struct LinearT {
   RowMatrixT<T> weight;  // in x out.
   VectorT<T> bias;       // out, or empty for a bias-free map.
+  // bf16 copies of `weight` (of its feature rows in LanePool's first layer),
+  // made only by PackBf16Products (float, lane_conv.h).
+  std::shared_ptr<const Bf16Weights> bf16 = nullptr;
   static LinearT Allocate(int in, int out, bool with_bias);
   int in() const { return static_cast<int>(weight.rows()); }
   int out() const { return static_cast<int>(weight.cols()); }
@@ -154,6 +158,7 @@ struct Conv1dLayerT {
   VectorT<T> bias;
   LayerNormWeightsT<T> norm;
   int kernel = 3;
+  std::shared_ptr<const Bf16Weights> bf16 = nullptr;  // As LinearT's.
   static Conv1dLayerT Allocate(int channels, int kernel);
   void Collect(const std::string& name, std::vector<ParamRefT<T>>& out);
 };

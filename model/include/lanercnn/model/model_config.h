@@ -53,9 +53,27 @@ struct ModelConfig {
   double interactor_radius_m = 2.0;
   double refine_radius_m = 3.0;
 
-  // Decoding.
+  // Decoding (decode.h states the rules; none of these is learned, so a
+  // weights file without a key decodes with the default here).
   int num_modes = 6;
-  double goal_dedup_m = 2.0;     // The lower-scored of two goals closer than this is dropped.
+  // Goal NMS (SelectGoals). With goal_nms_across_m = 0 it is isotropic: the
+  // lower-scored of two goals closer than goal_dedup_m is dropped (the rule
+  // before 2026-12-22). Otherwise a goal is dropped when its offset from a
+  // higher-scored accepted goal, in that goal's frame, lies inside the
+  // ellipse with semi-axes across = goal_nms_across_m and along =
+  // goal_nms_along_m at speeds up to 1.4 m/s, goal_nms_along_fast_m from
+  // 11 m/s, linear between (the shape of the INTERACTION rule's longitudinal
+  // threshold). Defaults: the INTERACTION train-sample sweep in
+  // docs/evaluation.md ("Goal selection").
+  double goal_dedup_m = 2.0;
+  double goal_nms_across_m = 2.0;
+  double goal_nms_along_m = 1.5;
+  double goal_nms_along_fast_m = 2.0;
+  // Stay rule: an actor slower than stay_speed_mps (0: never) whose selected
+  // goals include one within stay_radius_m of its present position gets a
+  // stay goal at the present position, first, instead of those goals.
+  double stay_speed_mps = 0.2;
+  double stay_radius_m = 1.0;
 
   int num_relations() const { return 2 * num_scales + 2; }
   int node_feature_dim() const { return 11 + 4 * (past_steps - 1); }

@@ -38,6 +38,13 @@ absl::StatusOr<NativeStepResult> NativeLossAndGradient(
 // Adds every tensor of `from` into `into` (same shapes), in Parameters() order.
 void AddGradients(model::NetworkWeights& from, model::NetworkWeights& into);
 
+// Makes the C heap keep freed memory for reuse instead of returning it to the
+// kernel. A step allocates and frees the same large activation buffers every
+// time; glibc's defaults trim the heap top and unmap large blocks on free, so
+// every step page-faults them in again (measured: the native step 1.2-1.6x
+// slower, docs/training.md). Call once at process start, before any thread.
+void KeepFreedMemoryInHeap();
+
 }  // namespace lanercnn::train
 
 #endif  // LANERCNN_TRAIN_NATIVE_STEP_H_
