@@ -3,6 +3,7 @@
 #include <memory>
 
 #include "bf16_gemm.h"
+#include "kernels.h"
 
 namespace lanercnn::model {
 namespace {
@@ -76,12 +77,7 @@ struct Packer {
   void OnLaneConv(LaneConvWeights& w) {
     // The input gradient multiplies the gathered gradients by each relation's
     // block transposed (lane_conv.cc), not by the stacked weight's transpose.
-    const Eigen::Index c = w.out.rows();
-    RowMatrix blocks_transposed(w.stacked.rows(), c);
-    for (Eigen::Index r = 0; r * c < w.stacked.rows(); ++r) {
-      blocks_transposed.middleRows(r * c, c) = w.stacked.middleRows(r * c, c).transpose();
-    }
-    w.stacked_bf16 = Packed(w.stacked.data(), w.stacked, blocks_transposed);
+    w.stacked_bf16 = Packed(w.stacked.data(), w.stacked, BlocksTransposed(w.stacked, w.out.rows()));
     w.out_bf16 = Packed(w.out.data(), w.out, w.out.transpose());
   }
 };

@@ -183,11 +183,6 @@ std::vector<Goal> SelectGoals(const SceneInput& input, int actor, const NetworkO
   return accepted;
 }
 
-std::vector<Goal> SelectGoals(const SceneInput& input, int actor, const NetworkOutput& output,
-                              int num_modes, double dedup_m) {
-  return SelectGoals(input, actor, output, num_modes, GoalSelection{.dedup_m = dedup_m});
-}
-
 absl::StatusOr<Proposal> ProposeTrajectory(const Vec2& goal, double goal_heading, double speed_mps,
                                            const ModelConfig& config) {
   auto bezier = MakeBezierProposalFromHeadings(Vec2(0, 0), 0.0, goal, goal_heading);

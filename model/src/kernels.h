@@ -58,6 +58,17 @@ void LayerNormRowsAt(RowMatrixT<T>& x, const LayerNormWeightsT<T>& w, LayerNormT
   });
 }
 
+// LaneConv's stacked weight ((R + 1) C x C) with each relation's C x C block
+// transposed in place: what its input gradient multiplies by.
+template <typename T>
+RowMatrixT<T> BlocksTransposed(const RowMatrixT<T>& stacked, Eigen::Index c) {
+  RowMatrixT<T> out(stacked.rows(), c);
+  for (Eigen::Index r = 0; r * c < stacked.rows(); ++r) {
+    out.middleRows(r * c, c) = stacked.middleRows(r * c, c).transpose();
+  }
+  return out;
+}
+
 // The forward (input-gradient) copy of Usable(packed, w), or null.
 template <typename T, typename Matrix>
 const Bf16Matrix* ForwardBf16(const std::shared_ptr<const Bf16Weights>& packed, const Matrix& w) {

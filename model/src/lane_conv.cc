@@ -245,10 +245,7 @@ absl::Status LaneConvBackward(const LaneConvWeightsT<T>& w, const IncomingEdges&
                    });
   // dF_v = dY_v W_self^T + sum_r (sum over u receiving from v by r of dY_u) W_r^T:
   // the forward's gather over the reversed edges, times the blocks transposed.
-  RowMatrixT<T> blocks_transposed(w.stacked.rows(), c);
-  for (int r = 0; r <= w.relations(); ++r) {
-    blocks_transposed.middleRows(r * c, c) = w.stacked.middleRows(r * c, c).transpose();
-  }
+  const RowMatrixT<T> blocks_transposed = BlocksTransposed(w.stacked, c);
   const Bf16Matrix* blocks_bf16 = TransposedBf16<T>(w.stacked_bf16, w.stacked);
   ForEachRowChunk(n, kRowChunk, [&](int64_t begin, int64_t end) {
     thread_local RowMatrixT<T> aggregate;

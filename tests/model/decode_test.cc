@@ -67,15 +67,17 @@ TEST(DecodeTest, DropsTheLowerScoredOfTwoCloseGoalsAndFillsFromTheDropped) {
   f.output.goal_logits[a] = 3.f;
   f.output.goal_logits[b] = 2.f;  // 1 m from a: dropped while others remain.
   f.output.goal_logits[c] = 1.f;
-  const std::vector<Goal> two = SelectGoals(f.input, 0, f.output, 2, 2.0);
+  const std::vector<Goal> two = SelectGoals(f.input, 0, f.output, 2, GoalSelection{.dedup_m = 2.0});
   ASSERT_EQ(two.size(), 2u);
   EXPECT_EQ(two[0].node, a);
   EXPECT_EQ(two[1].node, c);
   // Without de-duplication the top two are a and b.
-  const std::vector<Goal> plain = SelectGoals(f.input, 0, f.output, 2, 0.0);
+  const std::vector<Goal> plain =
+      SelectGoals(f.input, 0, f.output, 2, GoalSelection{.dedup_m = 0.0});
   EXPECT_EQ(plain[1].node, b);
   // Asking for every node: all are returned, best first, none twice.
-  const std::vector<Goal> all = SelectGoals(f.input, 0, f.output, 10000, 2.0);
+  const std::vector<Goal> all =
+      SelectGoals(f.input, 0, f.output, 10000, GoalSelection{.dedup_m = 2.0});
   EXPECT_EQ(static_cast<int32_t>(all.size()), f.input.actors[0].num_nodes);
   for (size_t i = 1; i < all.size(); ++i) EXPECT_GE(all[i - 1].logit, all[i].logit);
 }
@@ -103,7 +105,7 @@ TEST(DecodeTest, HeadingFrameNmsKeepsALateralAlternativeAndDropsAnAlongPathNeigh
   PlaceGoal(f, b, Vec2(12.5, 0.0));  // 2.5 m ahead of a, on its path.
   PlaceGoal(f, c, Vec2(10.0, 1.5));  // 1.5 m beside a: another path.
   // Isotropic 2 m: b stays (2.5 m), c goes (1.5 m).
-  const std::vector<Goal> iso = SelectGoals(f.input, 0, f.output, 2, 2.0);
+  const std::vector<Goal> iso = SelectGoals(f.input, 0, f.output, 2, GoalSelection{.dedup_m = 2.0});
   ASSERT_EQ(iso.size(), 2u);
   EXPECT_EQ(iso[1].node, b);
   // Across 1 m, along 3 m: b is inside the ellipse along a's heading, c
@@ -188,7 +190,9 @@ TEST(DecodeTest, StayRuleReplacesGoalsAtThePresentOfASlowActor) {
   f.input.actors[0].speed_mps = 0.5;
   for (const Goal& g : SelectGoals(f.input, 0, f.output, 3, stay)) EXPECT_FALSE(g.stay);
   f.input.actors[0].speed_mps = 0.2;
-  for (const Goal& g : SelectGoals(f.input, 0, f.output, 3, 2.0)) EXPECT_FALSE(g.stay);
+  for (const Goal& g : SelectGoals(f.input, 0, f.output, 3, GoalSelection{.dedup_m = 2.0})) {
+    EXPECT_FALSE(g.stay);
+  }
   // No selected goal near the present: no stay goal.
   f.output.goal_logits[near1] = f.output.goal_logits[near2] = -10.f;
   for (const Goal& g : SelectGoals(f.input, 0, f.output, 3, stay)) EXPECT_FALSE(g.stay);

@@ -92,9 +92,6 @@ struct GoalSelection {
 // Step 1 for one actor.
 std::vector<Goal> SelectGoals(const SceneInput& input, int actor, const NetworkOutput& output,
                               int num_modes, const GoalSelection& selection);
-// The isotropic selection with radius `dedup_m`, no stay rule.
-std::vector<Goal> SelectGoals(const SceneInput& input, int actor, const NetworkOutput& output,
-                              int num_modes, double dedup_m);
 
 struct Proposal {
   BezierProposal bezier;
