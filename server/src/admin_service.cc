@@ -36,6 +36,7 @@ void AdminService::FillStatus(ServerCore& core, bool include_maps, v1::ServerSta
   s.set_keep_map_versions(core.config().keep_map_versions);
   *s.mutable_limits() = ToProto(core.config().limits);
   *s.mutable_forecast_policy() = ToProto(core.config().forecast_policy);
+  for (const MapModelRule& rule : core.config().map_models) *s.add_map_models() = ToProto(rule);
   s.set_auth_required_for_writes(core.auth().token_required());
   s.set_read_only(core.auth().read_only());
   s.set_requests_in_flight(core.in_flight.load());

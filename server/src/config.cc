@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <fnmatch.h>
 #include <fstream>
 #include <functional>
 #include <map>
@@ -12,6 +13,7 @@
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "lanercnn/base/json_fields.h"
@@ -60,6 +62,36 @@ absl::Status ReadModelLabels(const Json& j, const std::string& path, ServerConfi
     out[name] = *v;
   }
   c.model_labels = std::move(out);
+  return absl::OkStatus();
+}
+
+absl::Status ReadMapModels(const Json& j, const std::string& path, ServerConfig& c) {
+  if (!j.is_array()) {
+    return JsonFieldError(kWhat, path,
+                          "must be an array of {\"maps\": pattern, \"label\": model label}");
+  }
+  std::vector<MapModelRule> rules;
+  for (size_t i = 0; i < j.size(); ++i) {
+    const std::string entry = absl::StrFormat("%s[%d]", path, i);
+    if (!j[i].is_object()) {
+      return JsonFieldError(kWhat, entry, "must be an object with \"maps\" and \"label\"");
+    }
+    MapModelRule rule;
+    for (const auto& [key, value] : j[i].items()) {
+      if (key != "maps" && key != "label") {
+        return JsonFieldError(kWhat, entry + "." + key,
+                              "is not a rule key (expected \"maps\" and \"label\")");
+      }
+      auto text = base::ReadJsonString(value, kWhat, entry + "." + key);
+      if (!text.ok()) return text.status();
+      (key == "maps" ? rule.maps : rule.label) = *std::move(text);
+    }
+    if (!j[i].contains("maps") || !j[i].contains("label")) {
+      return JsonFieldError(kWhat, entry, "needs both \"maps\" and \"label\"");
+    }
+    rules.push_back(std::move(rule));
+  }
+  c.map_models = std::move(rules);
   return absl::OkStatus();
 }
 
@@ -138,6 +170,7 @@ const JsonFields<ServerConfig>& ConfigFields() {
         .Object("model_version_policy", &ServerConfig::model_version_policy,
                 VersionPolicyFields())
         .Custom("model_labels", ReadModelLabels)
+        .Custom("map_models", ReadMapModels)
         .Integer("workers", &ServerConfig::workers)
         .Integer("engine_threads", &ServerConfig::engine_threads)
         .Integer("map_workers", &ServerConfig::map_workers)
@@ -295,7 +328,32 @@ absl::Status ValidateConfig(const ServerConfig& c) {
     }
     if (version < 1) return Range(false, ("model_labels." + label).c_str(), "a version >= 1");
   }
+  for (size_t i = 0; i < c.map_models.size(); ++i) {
+    const MapModelRule& rule = c.map_models[i];
+    if (rule.maps.empty() || rule.maps.size() > 256) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "config key map_models[%d].maps: must be a pattern of 1 to 256 characters", i));
+    }
+    if (!c.model_labels.contains(rule.label)) {
+      std::string known;
+      for (const auto& [label, version] : c.model_labels) {
+        absl::StrAppend(&known, known.empty() ? "" : ", ", label);
+      }
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "config key map_models[%d].label: '%s' is not one of model_labels (%s)", i, rule.label,
+          known.empty() ? "none are configured" : known));
+    }
+  }
   return absl::OkStatus();
+}
+
+const MapModelRule* MatchMapModel(const std::vector<MapModelRule>& rules,
+                                  std::string_view map_id) {
+  const std::string id(map_id);  // fnmatch wants a terminated string.
+  for (const MapModelRule& rule : rules) {
+    if (fnmatch(rule.maps.c_str(), id.c_str(), 0) == 0) return &rule;
+  }
+  return nullptr;
 }
 
 absl::Status ResolveAuthToken(ServerConfig& config) {
@@ -398,6 +456,13 @@ v1::ServerLimits ToProto(const ServerLimits& l) {
   out.set_max_distance_from_map(l.max_distance_from_map);
   out.set_max_batch_items(l.max_batch_items);
   out.set_max_batch_actors(l.max_batch_actors);
+  return out;
+}
+
+v1::MapModelRule ToProto(const MapModelRule& rule) {
+  v1::MapModelRule out;
+  out.set_maps(rule.maps);
+  out.set_model_label(rule.label);
   return out;
 }
 

@@ -52,6 +52,18 @@ struct ModelVersionPolicy {
   std::vector<int64_t> specific;
 };
 
+// The model label that answers on the maps whose id matches a pattern
+// (admin.proto MapModelRule): requests that pin no model are answered by the
+// first matching rule's label, so one server can serve an intersection model
+// on intersections and a highway model on highways.
+struct MapModelRule {
+  std::string maps;   // fnmatch(3) pattern on map_id: `*`, `?`, `[...]`.
+  std::string label;  // One of model_labels.
+};
+
+// The first rule whose pattern matches `map_id`, or null.
+const MapModelRule* MatchMapModel(const std::vector<MapModelRule>& rules, std::string_view map_id);
+
 // An actor type forecast off the lane graph, and by which kinematic model.
 struct KinematicForecast {
   v1::ActorType type = v1::ACTOR_TYPE_UNSPECIFIED;
@@ -97,6 +109,9 @@ struct ServerConfig {
   // Label -> served version (e.g. {"stable": 3, "canary": 4}); "stable", when
   // present, is the default model.
   std::map<std::string, int64_t> model_labels;
+  // Per-map model choice, first match wins; every label must be one of
+  // model_labels.
+  std::vector<MapModelRule> map_models;
   int workers = 0;         // Predict worker threads; 0: one per core.
   int engine_threads = 0;  // OpenMP threads per request; 0: max(1, cores / workers).
   int map_workers = 2;     // Threads for MapService and Admin work.
@@ -172,6 +187,7 @@ bool IsValidModelLabel(std::string_view label);
 
 v1::ServerLimits ToProto(const ServerLimits& limits);
 v1::ForecastPolicy ToProto(const ForecastPolicy& policy);
+v1::MapModelRule ToProto(const MapModelRule& rule);
 
 }  // namespace lanercnn::server
 

@@ -29,6 +29,8 @@ LogFields PredictFields(const std::string& request_id, const v1::PredictRequest&
         .Add("context_actors", trace.context_actors)
         .Add("roi_nodes", trace.roi_nodes)
         .Add("map_version", static_cast<int64_t>(response->map_version()))
+        .Add("model_version", static_cast<int64_t>(response->model().version()))
+        .Add("model_label", response->model_label())
         .Add("region_cache", trace.region_cache_hit ? "hit" : "miss")
         .Add("validation_us", static_cast<int64_t>(t.validation_us()))
         .Add("queue_us", static_cast<int64_t>(t.queue_us()))

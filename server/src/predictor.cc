@@ -107,11 +107,16 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
   trace.stage = "queue";
   if (RpcError e = Check(ctx, "queue", "the request left the queue"); !e.ok()) return e;
   trace.stage = "model";
-  ModelPtr model;
-  if (RpcError e = models_.Select(request.model_version(), request.model_label(), model);
-      !e.ok()) {
-    return e;
+  // A request that pins no model gets the one its map's rule names.
+  std::string label = request.model_label();
+  if (label.empty() && request.model_version() == 0) {
+    if (const MapModelRule* rule = MatchMapModel(config_.map_models, request.map_id())) {
+      label = rule->label;
+    }
   }
+  ModelPtr model;
+  if (RpcError e = models_.Select(request.model_version(), label, model); !e.ok()) return e;
+  response.set_model_label(label);
   const model::ModelConfig& mc = model->engine.config();
 
   // Map.

@@ -3,7 +3,8 @@
 // directly).
 //
 //   validate (ValidatePredictRequest; done before queueing)
-//   -> model (one ModelPtr for the whole request)
+//   -> model (one ModelPtr for the whole request: its pin, else the
+//      map_models rule of its map_id, else the default)
 //   -> map (MapCatalog: NOT_FOUND, pinned version, far-off-map check)
 //   -> scene (BuildSceneRequest: resampled window, targets, skip reasons)
 //   -> region (RegionCache, tile-snapped SceneRegion of every track)

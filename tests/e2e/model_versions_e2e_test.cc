@@ -3,7 +3,8 @@
 // canary = 2). Requests pinned by version or label are answered by that
 // version; the default follows "stable", not the highest version; a version
 // or label not served is FAILED_PRECONDITION; GetServerStatus lists both
-// with their labels and model-card metrics; a reload keeps the policy.
+// with their labels and model-card metrics; a reload keeps the policy; a
+// map rule sends requests that pin no model on "highway_*" maps to canary.
 #include <filesystem>
 
 #include "e2e/e2e_support.h"
@@ -27,9 +28,11 @@ class ModelVersionsE2E : public ::testing::Test {
     config.model_repository = repo.string();
     config.model_version_policy.latest = 2;
     config.model_labels = {{"stable", 1}, {"canary", 2}};
+    config.map_models = {{"highway_*", "canary"}};
     server_ = StartTestServer(config, dir).release();
     ASSERT_NE(server_, nullptr);
     IngestDemoMap(*server_->client);
+    IngestDemoMap(*server_->client, "highway_demo");
   }
   static void TearDownTestSuite() {
     delete server_;
@@ -127,6 +130,30 @@ TEST_F(ModelVersionsE2E, StatusListsBothVersionsAndReloadKeepsThePolicy) {
   v1::PredictRequest request = DemoRequest();
   request.set_model_label("canary");
   EXPECT_EQ(Answer(request).first, 2);
+}
+
+TEST_F(ModelVersionsE2E, TheMapRuleAnswersOnItsMapsAndAPinOverridesIt) {
+  v1::PredictRequest request = DemoRequest();
+  request.set_map_id("highway_demo");
+  auto r = client().Predict(request);
+  ASSERT_TRUE(r.ok()) << r.error.ToString();
+  EXPECT_EQ(r.value.model().version(), 2);
+  EXPECT_EQ(r.value.model_label(), "canary");
+  request.set_model_label("stable");
+  r = client().Predict(request);
+  ASSERT_TRUE(r.ok()) << r.error.ToString();
+  EXPECT_EQ(r.value.model().version(), 1);
+  EXPECT_EQ(r.value.model_label(), "stable");
+  r = client().Predict(DemoRequest());  // No rule for demo_intersection.
+  ASSERT_TRUE(r.ok()) << r.error.ToString();
+  EXPECT_EQ(r.value.model().version(), 1);
+  EXPECT_EQ(r.value.model_label(), "");
+
+  auto s = client().GetServerStatus();
+  ASSERT_TRUE(s.ok()) << s.error.ToString();
+  ASSERT_EQ(s.value.map_models_size(), 1);
+  EXPECT_EQ(s.value.map_models(0).maps(), "highway_*");
+  EXPECT_EQ(s.value.map_models(0).model_label(), "canary");
 }
 
 }  // namespace

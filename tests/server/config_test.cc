@@ -255,5 +255,53 @@ TEST(Config, ModelVersionPolicyLabelsAndBatchLimits) {
   EXPECT_NE(ValidateConfig(d).message().find("model_version_policy.latest"), std::string::npos);
 }
 
+TEST(Config, MapModelsPickALabelPerMapFirstMatchWins) {
+  ServerConfig c;
+  ASSERT_TRUE(ParseConfigJson(R"({"model_repository": "/m",
+                                  "model_version_policy": {"latest": 2},
+                                  "model_labels": {"intersections": 1, "everywhere": 2},
+                                  "map_models": [{"maps": "DR_*", "label": "intersections"},
+                                                 {"maps": "*", "label": "everywhere"}]})",
+                              c)
+                  .ok());
+  ASSERT_EQ(c.map_models.size(), 2u);
+  EXPECT_TRUE(ValidateConfig(c).ok());
+  ASSERT_NE(MatchMapModel(c.map_models, "DR_USA_Roundabout_FT"), nullptr);
+  EXPECT_EQ(MatchMapModel(c.map_models, "DR_USA_Roundabout_FT")->label, "intersections");
+  EXPECT_EQ(MatchMapModel(c.map_models, "highd_01")->label, "everywhere");
+  EXPECT_EQ(ToProto(c.map_models[0]).maps(), "DR_*");
+  EXPECT_EQ(ToProto(c.map_models[0]).model_label(), "intersections");
+
+  const std::vector<MapModelRule> narrow = {{"highd_0[1-3]", "a"}, {"exid_?", "b"}};
+  EXPECT_EQ(MatchMapModel(narrow, "highd_02")->label, "a");
+  EXPECT_EQ(MatchMapModel(narrow, "highd_04"), nullptr);
+  EXPECT_EQ(MatchMapModel(narrow, "exid_7")->label, "b");
+  EXPECT_EQ(MatchMapModel(narrow, "exid_17"), nullptr);
+  EXPECT_EQ(MatchMapModel({}, "demo"), nullptr);
+
+  // A label the server does not have, an empty pattern, a stray key, a
+  // missing key: each names its entry.
+  ServerConfig d = c;
+  d.map_models.push_back({"sind_*", "sind"});
+  EXPECT_NE(ValidateConfig(d).message().find("map_models[2].label: 'sind' is not one of "
+                                             "model_labels (everywhere, intersections)"),
+            std::string::npos);
+  d.map_models.back() = {"", "everywhere"};
+  EXPECT_NE(ValidateConfig(d).message().find("map_models[2].maps"), std::string::npos);
+  EXPECT_NE(ParseConfigJson(R"({"map_models": [{"maps": "*", "model": "x"}]})", d)
+                .message()
+                .find("map_models[0].model"),
+            std::string::npos);
+  EXPECT_NE(ParseConfigJson(R"({"map_models": [{"maps": "*"}]})", d).message().find(
+                "map_models[0]\" needs both"),
+            std::string::npos);
+  EXPECT_NE(ParseConfigJson(R"({"map_models": {"DR_*": "x"}})", d).message().find("map_models"),
+            std::string::npos);
+  EXPECT_NE(ParseConfigJson(R"({"map_models": [{"maps": 3, "label": "x"}]})", d)
+                .message()
+                .find("map_models[0].maps"),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace lanercnn::server

@@ -2,7 +2,8 @@
 // a repository serves its highest version, reload swaps, failures keep the
 // old model, concurrent reloads are refused; the version policy (latest N,
 // specific), labels and the default model, pinned selection and its errors,
-// reload keeping the policy, and the model card's val_metrics.
+// reload keeping the policy, the model card's val_metrics, and the shipped
+// serving config (models/serving.json: both shipped models, one per map).
 #include "model_registry.h"
 
 #include <filesystem>
@@ -224,6 +225,40 @@ TEST(ModelRegistry, WithoutLabelsTheHighestServedVersionIsTheDefault) {
   const absl::Status s = b.LoadInitial();
   EXPECT_EQ(s.code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_NE(s.message().find("'stable'"), std::string::npos);
+}
+
+TEST(ModelRegistry, TheShippedServingConfigServesBothModelsEachOnItsMaps) {
+  ServerConfig config;
+  ASSERT_TRUE(LoadConfigFile(testing::SourcePath("models/serving.json").string(), config).ok());
+  ASSERT_TRUE(ValidateConfig(config).ok());
+  ModelRegistry::Options o = Opts("", testing::SourcePath(config.model_repository).string());
+  o.policy = config.model_version_policy;
+  o.labels = config.model_labels;
+  ModelRegistry r(o);
+  ASSERT_TRUE(r.LoadInitial().ok());
+  const ModelSetPtr set = r.Served();
+  ASSERT_EQ(set->versions.size(), 2u);
+
+  // The repository's versions are the shipped files.
+  auto sha_of = [](const char* file) {
+    ModelRegistry one(Opts(testing::SourcePath(file).string(), ""));
+    EXPECT_TRUE(one.LoadInitial().ok()) << file;
+    return one.Current() ? one.Current()->info.weights_sha256() : "";
+  };
+  const std::string interaction = sha_of("models/lanercnn_interaction.safetensors");
+  const std::string all_sources = sha_of("models/lanercnn_all_sources.safetensors");
+  EXPECT_NE(interaction, all_sources);
+
+  auto answering = [&](const std::string& map_id) {
+    const MapModelRule* rule = MatchMapModel(config.map_models, map_id);
+    ModelPtr m;
+    EXPECT_TRUE(r.Select(0, rule ? rule->label : "", m).ok()) << map_id;
+    return m ? m->info.weights_sha256() : "";
+  };
+  EXPECT_EQ(answering("DR_USA_Roundabout_FT"), interaction);
+  EXPECT_EQ(answering("DR_CHN_Merging_ZS"), interaction);
+  EXPECT_EQ(answering("demo_intersection"), all_sources);  // The default, "stable".
+  EXPECT_EQ(answering("DEU_LocationALower-11_1_T-1"), all_sources);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <cmath>
+#include <filesystem>
 #include <numbers>
 #include <thread>
 #include <vector>
@@ -307,6 +308,67 @@ TEST_F(PredictorTest, ANewVersionIsUsedAndReported) {
   ASSERT_TRUE(Run(EastboundCar(), after, trace, Context()).ok());
   EXPECT_EQ(after.map_version(), v2);
   EXPECT_FALSE(trace.region_cache_hit);  // A new version is a new key.
+}
+
+// Two versions of one repository, the map rules choose between them; a
+// request's own pin overrides the rule.
+TEST_F(PredictorTest, TheMapRuleChoosesTheModelUnlessTheRequestPinsOne) {
+  const auto dir = testing::MakeTempDir("predictor_map_models");
+  for (int v = 1; v <= 2; ++v) {
+    std::filesystem::create_directories(dir / std::to_string(v));
+    testing::WriteWeights((dir / std::to_string(v) / "model.safetensors").string(), v);
+  }
+  ServerConfig config = config_;
+  config.model_repository = dir.string();
+  config.model_version_policy.latest = 2;
+  config.model_labels = {{"intersections", 1}, {"highways", 2}};
+  config.map_models = {{"high*", "highways"}, {"dem?", "intersections"}};
+  ASSERT_TRUE(ValidateConfig(config).ok());
+  ModelRegistry::Options options;
+  options.repository = config.model_repository;
+  options.policy = config.model_version_policy;
+  options.labels = config.model_labels;
+  ModelRegistry models(options);
+  ASSERT_TRUE(models.LoadInitial().ok());
+  testing::IngestDemo(*store_, "highway_demo");
+  const Predictor predictor(config, *catalog_, *regions_, models);
+
+  auto answer = [&](const v1::PredictRequest& r) {
+    v1::PredictResponse out;
+    PredictTrace trace;
+    EXPECT_TRUE(predictor.Validate(r).ok());
+    EXPECT_TRUE(predictor.Run(r, Context(), out, trace).ok()) << r.map_id();
+    return out;
+  };
+  const v1::PredictResponse on_demo = answer(EastboundCar("demo"));
+  EXPECT_EQ(on_demo.model().version(), 1);
+  EXPECT_EQ(on_demo.model_label(), "intersections");
+  const v1::PredictResponse on_highway = answer(EastboundCar("highway_demo"));
+  EXPECT_EQ(on_highway.model().version(), 2);
+  EXPECT_EQ(on_highway.model_label(), "highways");
+  // The same scene on the same lanes, two different weights: different paths.
+  ASSERT_FALSE(on_demo.forecasts().empty());
+  ASSERT_FALSE(on_highway.forecasts().empty());
+  EXPECT_NE(on_demo.forecasts(0).modes(0).waypoints(29).x(),
+            on_highway.forecasts(0).modes(0).waypoints(29).x());
+
+  v1::PredictRequest pinned = EastboundCar("highway_demo");
+  pinned.set_model_version(1);
+  const v1::PredictResponse by_version = answer(pinned);
+  EXPECT_EQ(by_version.model().version(), 1);
+  EXPECT_EQ(by_version.model_label(), "");
+  pinned.set_model_version(0);
+  pinned.set_model_label("intersections");
+  EXPECT_EQ(answer(pinned).model().version(), 1);
+
+  // No rule matches: the default (the highest version, no "stable" label).
+  config.map_models = {{"DR_*", "intersections"}};
+  const Predictor unmatched(config, *catalog_, *regions_, models);
+  v1::PredictResponse out;
+  PredictTrace trace;
+  ASSERT_TRUE(unmatched.Run(EastboundCar("demo"), Context(), out, trace).ok());
+  EXPECT_EQ(out.model().version(), 2);
+  EXPECT_EQ(out.model_label(), "");
 }
 
 // The hot path shared by every worker: the catalog, the region cache, the

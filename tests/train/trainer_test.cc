@@ -7,11 +7,13 @@
 #include <filesystem>
 #include <fstream>
 
+#include "absl/strings/str_cat.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "lanercnn/model/engine.h"
 #include "lanercnn/model/safetensors.h"
 #include "lanercnn/scenes/dataset.h"
+#include "sample_cache.h"
 #include "train_config.h"
 #include "test_support.h"
 
@@ -43,6 +45,37 @@ TEST(TrainConfigTest, MatmulPrecisionIsFp32ByDefaultAndNamed) {
   auto bad = TrainConfig::FromJson(R"({"matmul_precision": "fp16"})");
   EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(std::string(bad.status().message()), ::testing::HasSubstr("\"matmul_precision\""));
+}
+
+// A second-seed control trains on the first seed's samples (the same cache
+// key and window sample) while its initialisation and order change.
+TEST(TrainConfigTest, DataSeedKeepsAnotherSeedsSamples) {
+  auto with_seeds = [](const char* seeds) {
+    return TrainConfig::FromJson(absl::StrCat(
+        R"({"sources": ["interaction"], "max_train_windows": 100, "max_supervised_actors": 8,
+            "history_truncation_probability": 0.5, )",
+        seeds, "}"));
+  };
+  auto first = with_seeds(R"("seed": 1)");
+  auto control = with_seeds(R"("seed": 2, "data_seed": 1)");
+  auto other = with_seeds(R"("seed": 2)");
+  ASSERT_TRUE(first.ok() && control.ok() && other.ok()) << control.status();
+  EXPECT_EQ(first->DataSeed(), 1u);
+  EXPECT_EQ(control->DataSeed(), 1u);
+  EXPECT_EQ(other->DataSeed(), 2u);
+  auto key = [](const TrainConfig& c) {
+    auto spec = TrainSetSpec(c);
+    EXPECT_TRUE(spec.ok()) << spec.status();
+    return std::pair(CacheKey(spec->model, spec->windows, spec->samples), spec->seed);
+  };
+  EXPECT_EQ(key(*control), key(*first));
+  EXPECT_NE(key(*other).first, key(*first).first);
+  EXPECT_NE(key(*other).second, key(*first).second);
+  auto again = TrainConfig::FromJson(control->ToJson());
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_EQ(again->data_seed, 1);
+  EXPECT_EQ(TrainConfig::FromJson(R"({"data_seed": -2})").status().code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 TEST(TrainerTest, ATorchConfigWithoutTheTorchBackendSaysHowToGetIt) {

@@ -28,6 +28,7 @@ const base::JsonFields<TrainConfig>& Fields() {
         .Number("source_weight_exponent", &TrainConfig::source_weight_exponent, 0.0, 1.0)
         .Flag("keep_validated_weights", &TrainConfig::keep_validated_weights)
         .Integer("seed", &TrainConfig::seed, 0, int64_t{1} << 62)
+        .Integer("data_seed", &TrainConfig::data_seed, -1, int64_t{1} << 62)
         .Integer("epochs", &TrainConfig::epochs, 0, 100000)
         .Integer("batch_windows", &TrainConfig::batch_windows, 1, 4096)
         .Number("learning_rate", &TrainConfig::learning_rate, 0.0, 10.0)
@@ -114,7 +115,7 @@ SampleOptions TrainConfig::TrainSamples() const {
   s.truncation.probability = history_truncation_probability;
   s.truncation.min_steps = history_min_steps;
   s.labels.negative_radius_m = loss.negative_radius_m;
-  s.seed = seed;
+  s.seed = DataSeed();
   return s;
 }
 

@@ -42,6 +42,13 @@ struct TrainConfig {
 
   // Optimisation.
   uint64_t seed = 1;
+  // The seed of what the samples are (the max_train_windows sample, history
+  // truncation, the max_supervised_actors draw, the val sample) when it
+  // should differ from `seed`'s initialisation and order: a second-seed
+  // control sets seed 2, data_seed 1 and trains on the first run's cached
+  // samples. -1: `seed`.
+  int64_t data_seed = -1;
+  uint64_t DataSeed() const { return data_seed < 0 ? seed : static_cast<uint64_t>(data_seed); }
   int epochs = 30;
   int batch_windows = 4;
   double learning_rate = 1e-3;

@@ -63,7 +63,7 @@ absl::StatusOr<DatasetSpec> TrainSetSpec(const TrainConfig& c) {
   spec.samples = c.TrainSamples();
   spec.model = c.model;
   spec.max_windows = c.max_train_windows;
-  spec.seed = c.seed;
+  spec.seed = c.DataSeed();
   spec.threads = c.threads;
   return spec;
 }
@@ -154,7 +154,7 @@ absl::Status RunTraining(const TrainConfig& config, const RunOptions& options) {
     auto v = SampleSet::Prepare(*val_spec, log);
     if (!v.ok()) return v.status();
     log(absl::StrFormat("val: %d windows (lanercnn-eval --max-windows %d --seed %d picks the same)",
-                        v->size(), config.val_windows, config.seed));
+                        v->size(), config.val_windows, config.DataSeed()));
     val.emplace(*std::move(v));
   }
   log(absl::StrFormat("data ready in %.0f s",

@@ -110,6 +110,9 @@ class Prediction:
     reference_time_us: int
     model_name: str
     model_version: int
+    #: The label the model was picked by (the request's, or the server's rule
+    #: for this map); "" when a version was pinned or the default answered.
+    model_label: str
     forecasts: dict[str, ActorForecast]
     skipped: list[SkippedActor]
     timings_us: dict[str, int]
@@ -121,7 +124,7 @@ class Prediction:
         return cls(
             request_id=r.request_id, map_id=r.map_id, map_version=r.map_version,
             reference_time_us=r.reference_time_us, model_name=r.model.name,
-            model_version=r.model.version,
+            model_version=r.model.version, model_label=r.model_label,
             forecasts={f.actor_id: ActorForecast.from_proto(f) for f in r.forecasts},
             skipped=[SkippedActor(s.actor_id, _enum_suffix(pb.ForecastSkipReason, s.reason,
                                                            "FORECAST_SKIP_REASON_"), s.message)

@@ -28,6 +28,7 @@ def test_demo_scene_shapes_probabilities_and_methods(client: Client, demo_scene:
     assert list(prediction.forecasts) == [i for i in _actor_ids(demo_scene) if i in prediction.forecasts]
     assert prediction.map_id == demo_scene["map_id"]
     assert prediction.map_version >= 1
+    assert prediction.model_version == model.version and prediction.model_label == ""
 
     for actor_id, forecast in prediction.forecasts.items():
         k = forecast.num_modes
