@@ -63,6 +63,15 @@ std::string PredictionJsonLine(const input::Window& window, const input::WindowT
   nlohmann::json line = {{"window", window.id},     {"source", window.source},
                          {"actor", target.id},      {"modes", modes},
                          {"probs", prediction.probabilities}, {"gt", gt}};
+  if (!prediction.stages.empty()) {
+    nlohmann::json stages = nlohmann::json::array();
+    for (const GoalStages& g : prediction.stages) {
+      stages.push_back({{"anchor", {g.anchor.x, g.anchor.y}},
+                        {"goal", {g.goal.x, g.goal.y}},
+                        {"proposal_end", {g.proposal_end.x, g.proposal_end.y}}});
+    }
+    line["stages"] = std::move(stages);
+  }
   return line.dump();
 }
 

@@ -48,6 +48,11 @@ absl::StatusOr<std::vector<MultiModalPrediction>> LaneRcnnPredictor::Predict(
       for (const model::Vec2& q : m.positions) traj.push_back({q.x(), q.y()});
       p.modes.push_back(std::move(traj));
       p.probabilities.push_back(m.probability);
+      if (actor.status.ok()) {
+        p.stages.push_back({{m.goal_anchor.x(), m.goal_anchor.y()},
+                            {m.goal.x(), m.goal.y()},
+                            {m.proposal_end.x(), m.proposal_end.y()}});
+      }
     }
     out.push_back(std::move(p));
   }

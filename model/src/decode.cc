@@ -326,6 +326,13 @@ absl::StatusOr<std::vector<ActorForecast>> Decode(const NetworkWeights& weights,
       ModeForecast mode;
       for (const Vec2& q : points) mode.positions.push_back(ToMap(actor.frame, q));
       mode.goal = ToMap(actor.frame, g.position);
+      if (g.stay) {
+        mode.goal_anchor = ToMap(actor.frame, Vec2(0, 0));
+      } else {
+        const PoolVector& node = input.node_geometry[actor.first_node + g.node];
+        mode.goal_anchor = ToMap(actor.frame, Vec2(node.x, node.y));
+      }
+      mode.proposal_end = ToMap(actor.frame, p.rollout.positions.back());
       mode.goal_node = g.stay ? -1 : actor.roi.nodes[g.node];
       mode.rule = p.bezier.rule;
       mode.probability = g.score;

@@ -1,5 +1,7 @@
 #include "lanercnn/eval/lanercnn_predictor.h"
 
+#include <cmath>
+
 #include "gtest/gtest.h"
 #include "model/model_test_scene.h"
 
@@ -31,6 +33,24 @@ TEST(LaneRcnnPredictorTest, ReadsOnlyThePastAndForecastsEveryTarget) {
   EXPECT_EQ(predictor->stats().fallback_targets, 2) << "\"far\" is off the map";
   EXPECT_EQ((*full)[3].modes.size(), 1u);
   EXPECT_EQ((*full)[0].modes.size(), 6u);
+
+  // Each map-based mode says where its end point was made; the kinematic
+  // fallback has no goal.
+  EXPECT_TRUE((*full)[3].stages.empty());
+  ASSERT_EQ((*full)[0].stages.size(), 6u);
+  bool residual_moved = false, refinement_moved = false;
+  for (size_t m = 0; m < 6; ++m) {
+    const GoalStages& g = (*full)[0].stages[m];
+    const mapdb::Point2& end = (*full)[0].modes[m].back();
+    for (double v : {g.anchor.x, g.anchor.y, g.goal.x, g.goal.y, g.proposal_end.x,
+                     g.proposal_end.y}) {
+      EXPECT_TRUE(std::isfinite(v));
+    }
+    residual_moved |= std::hypot(g.goal.x - g.anchor.x, g.goal.y - g.anchor.y) > 1e-6;
+    refinement_moved |= std::hypot(end.x - g.proposal_end.x, end.y - g.proposal_end.y) > 1e-6;
+  }
+  EXPECT_TRUE(residual_moved);
+  EXPECT_TRUE(refinement_moved);
 
   context.num_modes = 2;
   auto two = predictor->Predict(window, context);

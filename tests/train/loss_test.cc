@@ -8,6 +8,7 @@
 #include <random>
 
 #include "gtest/gtest.h"
+#include "lanercnn/model/decode.h"
 #include "lanercnn/model/network.h"
 #include "lanercnn/train/sample.h"
 #include "train/train_test_support.h"
@@ -80,6 +81,25 @@ double BatchTotal(const std::vector<WindowTargets>& targets, const std::vector<O
   return total;
 }
 
+// `analytic` against central differences of `total()` in the float input
+// `x`, divided by the float step taken. Smooth-L1 and softplus are smooth
+// away from |x| = 1; the step stays on one side for the random values here,
+// or the check says where.
+template <typename Total>
+void ExpectDerivative(float& x, float analytic, Total total, const char* what) {
+  const float x0 = x;
+  const float h = 1e-2f * std::max(1.f, std::abs(x0));
+  x = x0 + h;
+  const float up = x;
+  const double plus = total();
+  x = x0 - h;
+  const float down = x;
+  const double minus = total();
+  x = x0;
+  const double numeric = (plus - minus) / static_cast<double>(up - down);
+  EXPECT_NEAR(analytic, numeric, 2e-4 + 2e-3 * std::abs(numeric)) << what;
+}
+
 TEST(LossTest, GradientsAreTheBatchLossesDerivatives) {
   const TrainingSample a = FixtureSample("loss_grad_a");
   const TrainingSample b = FixtureSample("loss_grad_b");
@@ -105,21 +125,9 @@ TEST(LossTest, GradientsAreTheBatchLossesDerivatives) {
   const WindowLoss g = ComputeWindowLoss(targets[0], outs[0].logits, outs[0].residuals, refined[0],
                                          counts, config.future_steps, options);
 
-  // Central differences on the float inputs, divided by the float step taken.
   auto check = [&](float& x, float analytic, const char* what) {
-    const float x0 = x;
-    const float h = 1e-2f * std::max(1.f, std::abs(x0));
-    x = x0 + h;
-    const float up = x;
-    const double plus = BatchTotal(targets, outs, refined, options);
-    x = x0 - h;
-    const float down = x;
-    const double minus = BatchTotal(targets, outs, refined, options);
-    x = x0;
-    const double numeric = (plus - minus) / static_cast<double>(up - down);
-    // Smooth-L1 and softplus are smooth away from |x| = 1; the step stays
-    // on one side for the random values here, or the check says where.
-    EXPECT_NEAR(analytic, numeric, 2e-4 + 2e-3 * std::abs(numeric)) << what;
+    ExpectDerivative(x, analytic, [&] { return BatchTotal(targets, outs, refined, options); },
+                     what);
   };
   for (int64_t node : targets[0].positive_nodes) {
     check(outs[0].logits[node], g.d_logits[node], "positive logit");
@@ -167,6 +175,112 @@ TEST(LossTest, TermsAreBatchMeansAsTheObjectiveDefinesThem) {
   EXPECT_FLOAT_EQ(l.d_logits[0], -0.25f);  // (sigmoid(0) - 1) / 2.
   EXPECT_FLOAT_EQ(l.d_logits[2], 0.5f);    // sigmoid(0) / 1.
   EXPECT_FLOAT_EQ(l.d_residuals(0, 0), 0.5f * -0.5f / 2);
+}
+
+// reg_radius_m: every node near the end regresses a goal that lands on the
+// end with the end's heading, its L_reg shares the mean with the positives,
+// and its gradient is the loss's derivative.
+TEST(LossTest, NodesNearTheEndRegressTowardItWithRegRadius) {
+  const TrainingSample s = FixtureSample("loss_reg_radius");
+  ASSERT_FALSE(s.labels.empty());
+  Outputs o = RandomOutputs(s.input.num_nodes(), 6);
+  const model::ModelConfig config;
+  std::mt19937_64 rng(2);
+  const WindowTargets paper = ChooseWindowTargets(s, o.logits, o.residuals, config, {}, rng);
+  EXPECT_TRUE(paper.extra_reg_nodes.empty());
+
+  LossOptions options;
+  options.reg_radius_m = 4.0;
+  rng.seed(2);
+  const WindowTargets t = ChooseWindowTargets(s, o.logits, o.residuals, config, options, rng);
+  EXPECT_EQ(t.positive_nodes, paper.positive_nodes);
+  EXPECT_EQ(t.negative_nodes, paper.negative_nodes);
+  ASSERT_GT(t.extra_reg_nodes.size(), 0u);
+  ASSERT_EQ(t.extra_reg_nodes.size(), t.extra_reg_targets.size());
+  size_t expected = 0;
+  for (const ActorLabel& label : s.labels) {
+    const model::EncodedActor& a = s.input.actors[label.actor];
+    const model::Vec2& end = label.future.back();
+    const model::PoolVector& p = s.input.node_geometry[a.first_node + label.positive];
+    const double end_heading = p.heading + std::atan2(label.goal_target[2], label.goal_target[3]);
+    for (int32_t i = 0; i < a.num_nodes; ++i) {
+      const model::PoolVector& n = s.input.node_geometry[a.first_node + i];
+      if (i == label.positive || std::hypot(n.x - end.x(), n.y - end.y()) > 4.0) continue;
+      const auto it = std::find(t.extra_reg_nodes.begin(), t.extra_reg_nodes.end(),
+                                a.first_node + i);
+      ASSERT_NE(it, t.extra_reg_nodes.end()) << "node " << i << " is within 4 m of the end";
+      const auto& target = t.extra_reg_targets[it - t.extra_reg_nodes.begin()];
+      // The goal the decoder would place from this target (GoalOfNode).
+      const double c = std::cos(n.heading), sn = std::sin(n.heading);
+      EXPECT_NEAR(n.x + c * target[0] - sn * target[1], end.x(), 1e-4);
+      EXPECT_NEAR(n.y + sn * target[0] + c * target[1], end.y(), 1e-4);
+      EXPECT_NEAR(std::remainder(n.heading + std::atan2(target[2], target[3]) - end_heading,
+                                 2 * M_PI),
+                  0.0, 1e-5);
+      ++expected;
+    }
+  }
+  EXPECT_EQ(t.extra_reg_nodes.size(), expected);
+
+  const std::vector<WindowTargets> targets = {t};
+  const BatchCounts counts = CountTargets(targets);
+  EXPECT_EQ(counts.extra_reg, static_cast<int64_t>(expected));
+  const std::vector<model::RowMatrix> refined = {
+      model::RowMatrix::Zero(t.refine_items, 2 * config.future_steps)};
+  const WindowLoss g = ComputeWindowLoss(t, o.logits, o.residuals, refined[0], counts,
+                                         config.future_steps, options);
+  std::vector<Outputs> outs = {o};
+  for (size_t k = 0; k < std::min<size_t>(5, t.extra_reg_nodes.size()); ++k) {
+    const int64_t node = t.extra_reg_nodes[k];
+    EXPECT_EQ(g.d_logits[node], 0.f) << "the classification ignores extra regression nodes";
+    for (int j = 0; j < 4; ++j) {
+      ExpectDerivative(outs[0].residuals(node, j), g.d_residuals(node, j),
+                       [&] { return BatchTotal(targets, outs, refined, options); },
+                       "extra residual");
+    }
+  }
+}
+
+// refine_goal_radius_m: the positive's proposal first, then one item per
+// other selected goal that ends within the radius of the truth; without it,
+// one per label.
+TEST(LossTest, RefinementAlsoLearnsOnSelectedGoalsNearTheEnd) {
+  const TrainingSample s = FixtureSample("loss_refine_selected");
+  ASSERT_FALSE(s.labels.empty());
+  const Outputs o = RandomOutputs(s.input.num_nodes(), 8);
+  const model::ModelConfig config;
+  std::mt19937_64 rng(4);
+  const WindowTargets one = ChooseWindowTargets(s, o.logits, o.residuals, config, {}, rng);
+  EXPECT_EQ(one.refine_items, static_cast<int32_t>(s.labels.size()));
+  model::NetworkOutput detached;
+  detached.goal_logits = Eigen::Map<const Eigen::VectorXf>(o.logits.data(),
+                                                           static_cast<Eigen::Index>(o.logits.size()));
+  detached.goal_residuals = o.residuals;
+  for (double radius : {3.0, 1000.0}) {
+    int32_t expected = 0;
+    for (const ActorLabel& label : s.labels) {
+      ++expected;  // The positive's.
+      for (const model::Goal& g : model::SelectGoals(s.input, label.actor, detached,
+                                                     config.num_modes,
+                                                     model::GoalSelection::Of(config))) {
+        if (!g.stay && g.node == label.positive) continue;
+        expected += (g.position - label.future.back()).norm() <= radius;
+      }
+    }
+    LossOptions options;
+    options.refine_goal_radius_m = radius;
+    rng.seed(4);
+    const WindowTargets near = ChooseWindowTargets(s, o.logits, o.residuals, config, options, rng);
+    EXPECT_EQ(near.refine_items, expected) << radius;
+    EXPECT_EQ(near.refine_targets.size(),
+              static_cast<size_t>(near.refine_items * 2 * config.future_steps));
+    EXPECT_EQ(near.refine_pairs.num_targets, near.refine_items * config.future_steps);
+    // The positive's item comes first: its targets are the default's.
+    EXPECT_TRUE(std::equal(one.refine_targets.begin(),
+                           one.refine_targets.begin() + 2 * config.future_steps,
+                           near.refine_targets.begin()));
+    if (radius > 100) EXPECT_GT(near.refine_items, one.refine_items);
+  }
 }
 
 }  // namespace

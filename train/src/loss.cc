@@ -24,6 +24,38 @@ double Sigmoid(double z) {
 double SmoothL1(double x) { return std::abs(x) < 1.0 ? 0.5 * x * x : std::abs(x) - 0.5; }
 double SmoothL1Grad(double x) { return std::abs(x) < 1.0 ? x : (x > 0 ? 1.0 : -1.0); }
 
+// The goal target of node `local` toward the label's end: the end in the
+// node's frame and the end heading relative to the node's (labels.cc's
+// formula; the end heading in the actor frame is recovered from the
+// positive's target).
+std::array<float, 4> GoalTargetAt(const model::SceneInput& in, const ActorLabel& label,
+                                  int32_t local) {
+  const model::EncodedActor& a = in.actors[label.actor];
+  const model::PoolVector& positive = in.node_geometry[a.first_node + label.positive];
+  const double end_heading =
+      positive.heading + std::atan2(label.goal_target[2], label.goal_target[3]);
+  const model::PoolVector& n = in.node_geometry[a.first_node + local];
+  const model::Vec2& end = label.future.back();
+  const double c = std::cos(n.heading), s = std::sin(n.heading);
+  const double dx = end.x() - n.x, dy = end.y() - n.y;
+  const double relative = model::WrapAngle(end_heading - n.heading);
+  return {static_cast<float>(c * dx + s * dy), static_cast<float>(-s * dx + c * dy),
+          static_cast<float>(std::sin(relative)), static_cast<float>(std::cos(relative))};
+}
+
+void AddNearbyRegression(const model::SceneInput& in, const ActorLabel& label, double radius_m,
+                         WindowTargets& out) {
+  const model::EncodedActor& a = in.actors[label.actor];
+  const model::Vec2& end = label.future.back();
+  for (int32_t i = 0; i < a.num_nodes; ++i) {
+    if (i == label.positive) continue;
+    const model::PoolVector& n = in.node_geometry[a.first_node + i];
+    if (std::hypot(n.x - end.x(), n.y - end.y()) > radius_m) continue;
+    out.extra_reg_nodes.push_back(a.first_node + i);
+    out.extra_reg_targets.push_back(GoalTargetAt(in, label, i));
+  }
+}
+
 }  // namespace
 
 std::vector<int64_t> SelectHardNegatives(std::span<const int64_t> candidates,
@@ -72,25 +104,39 @@ WindowTargets ChooseWindowTargets(const TrainingSample& sample, std::span<const 
     const std::vector<int64_t> hard = SelectHardNegatives(
         candidates, logits, options.negative_fraction, options.hardest_negatives, rng);
     out.negative_nodes.insert(out.negative_nodes.end(), hard.begin(), hard.end());
+    if (options.reg_radius_m > 0.0) AddNearbyRegression(in, label, options.reg_radius_m, out);
     if (!config.use_refinement) continue;
-    const model::Goal goal = model::GoalOfNode(in, label.actor, label.positive, detached);
-    auto proposal = model::ProposeTrajectory(goal.position, goal.heading, a.speed_mps, config);
-    if (!proposal.ok()) continue;
-    auto sd = model::FrenetResiduals(proposal->frame, proposal->rollout.arc_lengths, label.future);
-    if (!sd.ok()) continue;
-    bool finite = true;
-    for (const model::Vec2& v : *sd) finite = finite && std::isfinite(v.x()) && std::isfinite(v.y());
-    if (!finite) continue;
-    for (const model::Vec2& v : *sd) {
-      out.refine_targets.push_back(static_cast<float>(v.x()));
-      out.refine_targets.push_back(static_cast<float>(v.y()));
+    std::vector<model::Goal> goals = {model::GoalOfNode(in, label.actor, label.positive, detached)};
+    if (options.refine_goal_radius_m > 0.0) {
+      const model::Vec2& end = label.future.back();
+      for (const model::Goal& g : model::SelectGoals(in, label.actor, detached, config.num_modes,
+                                                     model::GoalSelection::Of(config))) {
+        if (!g.stay && g.node == label.positive) continue;  // Already first.
+        if ((g.position - end).norm() <= options.refine_goal_radius_m) goals.push_back(g);
+      }
     }
+    std::vector<model::Proposal> actor_proposals;
+    for (const model::Goal& goal : goals) {
+      auto proposal = model::ProposeTrajectory(goal.position, goal.heading, a.speed_mps, config);
+      if (!proposal.ok()) continue;
+      auto sd = model::FrenetResiduals(proposal->frame, proposal->rollout.arc_lengths, label.future);
+      if (!sd.ok()) continue;
+      bool finite = true;
+      for (const model::Vec2& v : *sd) finite = finite && std::isfinite(v.x()) && std::isfinite(v.y());
+      if (!finite) continue;
+      for (const model::Vec2& v : *sd) {
+        out.refine_targets.push_back(static_cast<float>(v.x()));
+        out.refine_targets.push_back(static_cast<float>(v.y()));
+      }
+      actor_proposals.push_back(*std::move(proposal));
+    }
+    if (actor_proposals.empty()) continue;
+    out.refine_items += static_cast<int32_t>(actor_proposals.size());
     actors.push_back(label.actor);
-    proposals.push_back({*std::move(proposal)});
+    proposals.push_back(std::move(actor_proposals));
   }
   if (!actors.empty()) {
     out.refine_pairs = model::BuildRefinePairs(in, actors, proposals);
-    out.refine_items = static_cast<int32_t>(actors.size());
     out.refine_pairs.num_targets = out.refine_items * config.future_steps;
   }
   return out;
@@ -100,6 +146,7 @@ BatchCounts CountTargets(std::span<const WindowTargets> windows) {
   BatchCounts c;
   for (const WindowTargets& w : windows) {
     c.positives += static_cast<int64_t>(w.positive_nodes.size());
+    c.extra_reg += static_cast<int64_t>(w.extra_reg_nodes.size());
     c.negatives += static_cast<int64_t>(w.negative_nodes.size());
     c.refine_items += w.refine_items;
   }
@@ -118,16 +165,24 @@ WindowLoss ComputeWindowLoss(const WindowTargets& t, std::span<const float> logi
   // arithmetic would give within rounding.
   if (counts.positives > 0) {
     const double inv_pos = 1.0 / static_cast<double>(counts.positives);
+    // L_reg's mean is over the positives and the extra regression nodes.
+    const double inv_reg = 1.0 / static_cast<double>(counts.positives + counts.extra_reg);
+    auto regress = [&](int64_t n, const std::array<float, 4>& target) {
+      for (int j = 0; j < 4; ++j) {
+        const double x = static_cast<double>(residuals(n, j)) - target[j];
+        out.values.reg += SmoothL1(x) * inv_reg;
+        out.d_residuals(n, j) += static_cast<float>(options.reg_weight * SmoothL1Grad(x) * inv_reg);
+      }
+    };
     for (size_t k = 0; k < t.positive_nodes.size(); ++k) {
       const int64_t n = t.positive_nodes[k];
       const double z = logits[n];
       out.values.cls += BceWithLogits(z, 1.0) * inv_pos;
       out.d_logits[n] += static_cast<float>((Sigmoid(z) - 1.0) * inv_pos);
-      for (int j = 0; j < 4; ++j) {
-        const double x = static_cast<double>(residuals(n, j)) - t.goal_targets[k][j];
-        out.values.reg += SmoothL1(x) * inv_pos;
-        out.d_residuals(n, j) += static_cast<float>(options.reg_weight * SmoothL1Grad(x) * inv_pos);
-      }
+      regress(n, t.goal_targets[k]);
+    }
+    for (size_t k = 0; k < t.extra_reg_nodes.size(); ++k) {
+      regress(t.extra_reg_nodes[k], t.extra_reg_targets[k]);
     }
   }
   if (counts.negatives > 0) {

@@ -52,6 +52,10 @@ const base::JsonFields<TrainConfig>& Fields() {
         .NumberAt("reg_weight", [](auto& c) -> auto& { return c.loss.reg_weight; }, 0.0, 1000.0)
         .NumberAt("refine_weight", [](auto& c) -> auto& { return c.loss.refine_weight; }, 0.0,
                   1000.0)
+        .NumberAt("reg_radius_m", [](auto& c) -> auto& { return c.loss.reg_radius_m; }, 0.0,
+                  100.0)
+        .NumberAt("refine_goal_radius_m",
+                  [](auto& c) -> auto& { return c.loss.refine_goal_radius_m; }, 0.0, 100.0)
         .Custom(
             "model",
             [](const base::Json& j, const std::string& path, TrainConfig& c) -> absl::Status {
@@ -82,6 +86,11 @@ absl::StatusOr<TrainConfig> TrainConfig::FromJson(std::string_view text) {
   if (c.backend != "native" && c.backend != "torch") {
     return absl::InvalidArgumentError(absl::StrFormat(
         "train config: \"backend\" = \"%s\": must be \"native\" or \"torch\"", c.backend));
+  }
+  if (c.backend == "torch" && (c.loss.reg_radius_m > 0.0 || c.loss.refine_goal_radius_m > 0.0)) {
+    return absl::InvalidArgumentError(
+        "train config: \"reg_radius_m\" and \"refine_goal_radius_m\" are the native "
+        "backend's; the libtorch objective has only the paper's targets");
   }
   if (c.matmul_precision != "fp32" && c.matmul_precision != "bf16") {
     return absl::InvalidArgumentError(absl::StrFormat(

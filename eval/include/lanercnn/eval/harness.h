@@ -76,7 +76,8 @@ struct EvaluationResult {
 absl::StatusOr<EvaluationResult> Evaluate(Predictor& predictor, const EvaluationOptions& options);
 
 // One predictions line (docs/evaluation.md): window, source, actor, modes
-// (K x T x [x, y], best first), probs (K), gt (T x [x, y]).
+// (K x T x [x, y], best first), probs (K), gt (T x [x, y]), and stages
+// (K x {anchor, goal, proposal_end}) when the predictor gives them.
 std::string PredictionJsonLine(const input::Window& window, const input::WindowTrack& target,
                                const MultiModalPrediction& prediction);
 

@@ -29,9 +29,20 @@ namespace lanercnn::eval {
 // observation.
 using Trajectory = std::vector<mapdb::Point2>;
 
+// Where a goal-based predictor made one mode's end point (LaneRCNN): its goal
+// node, the goal after the residual, the proposal's end before refinement.
+// The mode's last point is the end after refinement.
+struct GoalStages {
+  mapdb::Point2 anchor;
+  mapdb::Point2 goal;
+  mapdb::Point2 proposal_end;
+};
+
 struct MultiModalPrediction {
   std::vector<Trajectory> modes;     // Best first.
   std::vector<double> probabilities;  // One per mode; >= 0, any positive sum.
+  // Empty, or one per mode (the metrics ignore it; --predictions writes it).
+  std::vector<GoalStages> stages = {};
 };
 
 // InvalidArgument (naming the offending mode, step or probability) unless the

@@ -124,7 +124,12 @@ struct ModeForecast {
   std::vector<Vec2> positions;  // future_steps points, map frame.
   std::vector<double> headings; // One per position (WaypointHeadings), radians.
   double probability = 0.0;     // The actor's modes' probabilities sum to 1.
-  Vec2 goal;                    // Map frame, before refinement.
+  Vec2 goal = Vec2::Zero();     // Map frame, before refinement.
+  // Where the end point is made, map frame: the goal node's position (the
+  // goal before its residual; the present for a stay goal), and the end of
+  // the proposal's rollout (before the refinement's residuals).
+  Vec2 goal_anchor = Vec2::Zero();
+  Vec2 proposal_end = Vec2::Zero();
   int32_t goal_node = -1;       // Region node index; -1 for kinematic and stay modes.
   ProposalRule rule = ProposalRule::kStationary;
 };

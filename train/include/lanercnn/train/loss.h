@@ -8,7 +8,8 @@
 //
 // Selection (ChooseWindowTargets) reads the window's detached outputs:
 // OHEM's negatives by their logits, the refinement proposal from the goal
-// the network currently predicts at the positive node. Random draws come
+// the network currently predicts at the positive node (and, with
+// refine_goal_radius_m, from each goal the decoder selects near the end). Random draws come
 // from `rng` in label order, as ComputeLoss draws them, so one seed chooses
 // the same targets in both.
 //
@@ -40,6 +41,18 @@ struct LossOptions {
   int hardest_negatives = 100;
   double reg_weight = 0.5;
   double refine_weight = 0.2;
+  // 0: only the positive node regresses its goal (the paper). > 0: every
+  // node within this distance of the ground-truth end regresses toward that
+  // end too, so whichever nearby node the decoder selects places its goal
+  // at the end, not at its own place along the lane.
+  double reg_radius_m = 0.0;
+  // 0: the refinement learns on the positive node's proposal alone, which
+  // ends near the truth, so it learns to leave the end where it is. > 0:
+  // also on the proposal of every goal the decoder selects (SelectGoals on
+  // the detached outputs) that ends within this distance of the truth: the
+  // right path at the wrong distance, so it learns to move an end that is
+  // off without pulling the other paths' modes onto the truth's.
+  double refine_goal_radius_m = 0.0;
 };
 
 // OHEM's selection from `candidates` (indices into `logits`): a random
@@ -54,6 +67,11 @@ std::vector<int64_t> SelectHardNegatives(std::span<const int64_t> candidates,
 struct WindowTargets {
   std::vector<int64_t> positive_nodes;           // One per label.
   std::vector<std::array<float, 4>> goal_targets;  // One per positive.
+  // With reg_radius_m: the other nodes near each label's end, and their
+  // goal targets (toward that end); L_reg averages over these and the
+  // positives together.
+  std::vector<int64_t> extra_reg_nodes;
+  std::vector<std::array<float, 4>> extra_reg_targets;
   std::vector<int64_t> negative_nodes;           // OHEM's, label by label.
   // Refinement: one proposal (item) per label whose proposal and targets are
   // finite; `refine_pairs` pools each item's waypoint steps from the nodes.
@@ -71,6 +89,7 @@ WindowTargets ChooseWindowTargets(const TrainingSample& sample, std::span<const 
 
 struct BatchCounts {
   int64_t positives = 0;
+  int64_t extra_reg = 0;  // extra_reg_nodes over the batch.
   int64_t negatives = 0;
   int64_t refine_items = 0;
 };
