@@ -40,9 +40,11 @@ const v1::Actor* FindActor(const v1::PredictRequest& request, const std::string&
 }  // namespace
 
 std::string FormatTable(const v1::PredictRequest& request, const v1::PredictResponse& response) {
-  std::string out = absl::StrFormat("map %s v%d, model %s v%d, request %s\n", response.map_id(),
+  const std::string label =
+      response.model_label().empty() ? "" : absl::StrFormat(" (%s)", response.model_label());
+  std::string out = absl::StrFormat("map %s v%d, model %s v%d%s, request %s\n", response.map_id(),
                                     response.map_version(), response.model().name(),
-                                    response.model().version(), response.request_id());
+                                    response.model().version(), label, response.request_id());
   out += absl::StrFormat("%-20s %-12s %-20s %4s %6s %10s %10s %8s\n", "ACTOR", "TYPE", "METHOD",
                          "MODE", "PROB", "END_X", "END_Y", "LENGTH");
   for (const v1::ActorForecast& f : response.forecasts()) {

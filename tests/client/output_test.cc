@@ -52,6 +52,12 @@ TEST(Output, Table) {
   EXPECT_NE(t.find("ped-2                skipped: actor_type_not_forecast"), std::string::npos)
       << t;
   EXPECT_NE(t.find("timings (ms)"), std::string::npos);
+  EXPECT_NE(t.find("model  v0, request"), std::string::npos) << t;  // No label: none shown.
+  resp.mutable_model()->set_name("lanercnn");
+  resp.mutable_model()->set_version(2);
+  resp.set_model_label("highways");
+  EXPECT_NE(FormatTable(req, resp).find("model lanercnn v2 (highways), request"),
+            std::string::npos);
 }
 
 TEST(Output, JsonAndGeoJson) {
