@@ -70,22 +70,13 @@ absl::Status ReadMapModels(const Json& j, const std::string& path, ServerConfig&
     return JsonFieldError(kWhat, path,
                           "must be an array of {\"maps\": pattern, \"label\": model label}");
   }
+  JsonFields<MapModelRule> fields(kWhat);
+  fields.Text("maps", &MapModelRule::maps).Text("label", &MapModelRule::label);
   std::vector<MapModelRule> rules;
   for (size_t i = 0; i < j.size(); ++i) {
     const std::string entry = absl::StrFormat("%s[%d]", path, i);
-    if (!j[i].is_object()) {
-      return JsonFieldError(kWhat, entry, "must be an object with \"maps\" and \"label\"");
-    }
     MapModelRule rule;
-    for (const auto& [key, value] : j[i].items()) {
-      if (key != "maps" && key != "label") {
-        return JsonFieldError(kWhat, entry + "." + key,
-                              "is not a rule key (expected \"maps\" and \"label\")");
-      }
-      auto text = base::ReadJsonString(value, kWhat, entry + "." + key);
-      if (!text.ok()) return text.status();
-      (key == "maps" ? rule.maps : rule.label) = *std::move(text);
-    }
+    if (absl::Status s = fields.Read(j[i], rule, entry); !s.ok()) return s;
     if (!j[i].contains("maps") || !j[i].contains("label")) {
       return JsonFieldError(kWhat, entry, "needs both \"maps\" and \"label\"");
     }

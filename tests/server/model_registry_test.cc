@@ -137,19 +137,8 @@ TEST(ModelVersionPolicy, ValMetricsAreTheNumericEntries) {
   EXPECT_TRUE(ParseValMetrics("[1, 2]").empty());
 }
 
-// A repository with versions 1..n (seed = version) and val_metrics.
-fs::path MakeRepository(const std::string& name, int n) {
-  const auto dir = testing::MakeTempDir(name);
-  for (int v = 1; v <= n; ++v) {
-    fs::create_directories(dir / std::to_string(v));
-    testing::WriteWeights((dir / std::to_string(v) / "model.safetensors").string(), v,
-                          absl::StrFormat(R"({"min_ade": %d.5})", v));
-  }
-  return dir;
-}
-
 TEST(ModelRegistry, ServesSeveralVersionsWithLabelsAndADefault) {
-  const fs::path dir = MakeRepository("registry_side_by_side", 3);
+  const fs::path dir = testing::MakeRepository("registry_side_by_side", 3);
   ModelRegistry::Options o;
   o.repository = dir.string();
   o.policy.latest = 2;
@@ -205,7 +194,7 @@ TEST(ModelRegistry, ServesSeveralVersionsWithLabelsAndADefault) {
 }
 
 TEST(ModelRegistry, WithoutLabelsTheHighestServedVersionIsTheDefault) {
-  const fs::path dir = MakeRepository("registry_specific", 3);
+  const fs::path dir = testing::MakeRepository("registry_specific", 3);
   ModelRegistry::Options o;
   o.repository = dir.string();
   o.policy.specific = {1, 3};

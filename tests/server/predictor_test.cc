@@ -5,7 +5,6 @@
 
 #include <atomic>
 #include <cmath>
-#include <filesystem>
 #include <numbers>
 #include <thread>
 #include <vector>
@@ -313,11 +312,7 @@ TEST_F(PredictorTest, ANewVersionIsUsedAndReported) {
 // Two versions of one repository, the map rules choose between them; a
 // request's own pin overrides the rule.
 TEST_F(PredictorTest, TheMapRuleChoosesTheModelUnlessTheRequestPinsOne) {
-  const auto dir = testing::MakeTempDir("predictor_map_models");
-  for (int v = 1; v <= 2; ++v) {
-    std::filesystem::create_directories(dir / std::to_string(v));
-    testing::WriteWeights((dir / std::to_string(v) / "model.safetensors").string(), v);
-  }
+  const auto dir = testing::MakeRepository("predictor_map_models", 2);
   ServerConfig config = config_;
   config.model_repository = dir.string();
   config.model_version_policy.latest = 2;

@@ -3,9 +3,11 @@
 #ifndef LANERCNN_TESTS_SERVER_SERVER_TEST_SUPPORT_H_
 #define LANERCNN_TESTS_SERVER_SERVER_TEST_SUPPORT_H_
 
+#include <filesystem>
 #include <memory>
 #include <string>
 
+#include "absl/strings/str_format.h"
 #include "gtest/gtest.h"
 #include "lanercnn/mapdb/file_io.h"
 #include "lanercnn/mapdb/importer.h"
@@ -26,6 +28,18 @@ inline void WriteWeights(const std::string& path, uint32_t seed = 7,
   ASSERT_TRUE(w.AddTo(writer).ok());
   if (!val_metrics_json.empty()) writer.SetMetadata("val_metrics", val_metrics_json);
   ASSERT_TRUE(writer.Write(path).ok());
+}
+
+// A model repository with versions 1..n (seed = version, val_metrics
+// {"min_ade": v.5}) in a fresh temporary directory.
+inline std::filesystem::path MakeRepository(const std::string& name, int n) {
+  const auto dir = MakeTempDir(name);
+  for (int v = 1; v <= n; ++v) {
+    std::filesystem::create_directories(dir / std::to_string(v));
+    WriteWeights((dir / std::to_string(v) / "model.safetensors").string(), v,
+                 absl::StrFormat(R"({"min_ade": %d.5})", v));
+  }
+  return dir;
 }
 
 // Ingests data/demo_intersection.osm as `map_id`; returns the version.

@@ -279,7 +279,9 @@ TEST(LossTest, RefinementAlsoLearnsOnSelectedGoalsNearTheEnd) {
     EXPECT_TRUE(std::equal(one.refine_targets.begin(),
                            one.refine_targets.begin() + 2 * config.future_steps,
                            near.refine_targets.begin()));
-    if (radius > 100) EXPECT_GT(near.refine_items, one.refine_items);
+    if (radius > 100) {
+      EXPECT_GT(near.refine_items, one.refine_items);
+    }
   }
 }
 

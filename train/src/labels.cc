@@ -61,14 +61,28 @@ absl::StatusOr<ActorLabel> MakeActorLabel(const model::SceneInput& input,
         options.max_positive_distance_m));
   }
   label.positive_distance_m = static_cast<float>(best);
-  const model::PoolVector& n = input.node_geometry[a.first_node + label.positive];
+  const double final_map = GroundTruthFinalHeading(window, track, t, a.frame.heading);
+  label.goal_target = GoalTargetOf(input.node_geometry[a.first_node + label.positive], end,
+                                   final_map - a.frame.heading);
+  return label;
+}
+
+std::array<float, 4> GoalTargetOf(const model::PoolVector& n, const model::Vec2& end,
+                                  double end_heading) {
   const double nc = std::cos(n.heading), ns = std::sin(n.heading);
   const double dx = end.x() - n.x, dy = end.y() - n.y;
-  const double final_map = GroundTruthFinalHeading(window, track, t, a.frame.heading);
-  const double relative = model::WrapAngle(final_map - a.frame.heading - n.heading);
-  label.goal_target = {static_cast<float>(nc * dx + ns * dy), static_cast<float>(-ns * dx + nc * dy),
-                       static_cast<float>(std::sin(relative)), static_cast<float>(std::cos(relative))};
-  return label;
+  const double relative = model::WrapAngle(end_heading - n.heading);
+  return {static_cast<float>(nc * dx + ns * dy), static_cast<float>(-ns * dx + nc * dy),
+          static_cast<float>(std::sin(relative)), static_cast<float>(std::cos(relative))};
+}
+
+std::array<float, 4> GoalTargetAt(const model::SceneInput& input, const ActorLabel& label,
+                                  int32_t local) {
+  const model::EncodedActor& a = input.actors[label.actor];
+  const model::PoolVector& positive = input.node_geometry[a.first_node + label.positive];
+  const double end_heading =
+      positive.heading + std::atan2(label.goal_target[2], label.goal_target[3]);
+  return GoalTargetOf(input.node_geometry[a.first_node + local], label.future.back(), end_heading);
 }
 
 std::vector<int32_t> NegativeNodes(const model::SceneInput& input, const ActorLabel& label,

@@ -24,25 +24,6 @@ double Sigmoid(double z) {
 double SmoothL1(double x) { return std::abs(x) < 1.0 ? 0.5 * x * x : std::abs(x) - 0.5; }
 double SmoothL1Grad(double x) { return std::abs(x) < 1.0 ? x : (x > 0 ? 1.0 : -1.0); }
 
-// The goal target of node `local` toward the label's end: the end in the
-// node's frame and the end heading relative to the node's (labels.cc's
-// formula; the end heading in the actor frame is recovered from the
-// positive's target).
-std::array<float, 4> GoalTargetAt(const model::SceneInput& in, const ActorLabel& label,
-                                  int32_t local) {
-  const model::EncodedActor& a = in.actors[label.actor];
-  const model::PoolVector& positive = in.node_geometry[a.first_node + label.positive];
-  const double end_heading =
-      positive.heading + std::atan2(label.goal_target[2], label.goal_target[3]);
-  const model::PoolVector& n = in.node_geometry[a.first_node + local];
-  const model::Vec2& end = label.future.back();
-  const double c = std::cos(n.heading), s = std::sin(n.heading);
-  const double dx = end.x() - n.x, dy = end.y() - n.y;
-  const double relative = model::WrapAngle(end_heading - n.heading);
-  return {static_cast<float>(c * dx + s * dy), static_cast<float>(-s * dx + c * dy),
-          static_cast<float>(std::sin(relative)), static_cast<float>(std::cos(relative))};
-}
-
 void AddNearbyRegression(const model::SceneInput& in, const ActorLabel& label, double radius_m,
                          WindowTargets& out) {
   const model::EncodedActor& a = in.actors[label.actor];

@@ -51,6 +51,17 @@ absl::StatusOr<ActorLabel> MakeActorLabel(const model::SceneInput& input,
                                           const input::Window& window, int32_t actor,
                                           const LabelOptions& options);
 
+// The goal regression target of `node` toward `end` whose final heading is
+// `end_heading` (both in the actor frame): the rule above for any node.
+std::array<float, 4> GoalTargetOf(const model::PoolVector& node, const model::Vec2& end,
+                                  double end_heading);
+
+// The goal target of the label's node `local` toward its end (its final
+// heading recovered from the positive's target): what a node near the end
+// regresses when the trainer's reg_radius_m asks for more than the positive.
+std::array<float, 4> GoalTargetAt(const model::SceneInput& input, const ActorLabel& label,
+                                  int32_t local);
+
 // Local indices of the actor's RoI nodes farther than `radius_m` from the end
 // point of `label.future`.
 std::vector<int32_t> NegativeNodes(const model::SceneInput& input, const ActorLabel& label,

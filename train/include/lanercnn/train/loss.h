@@ -9,9 +9,9 @@
 // Selection (ChooseWindowTargets) reads the window's detached outputs:
 // OHEM's negatives by their logits, the refinement proposal from the goal
 // the network currently predicts at the positive node (and, with
-// refine_goal_radius_m, from each goal the decoder selects near the end). Random draws come
-// from `rng` in label order, as ComputeLoss draws them, so one seed chooses
-// the same targets in both.
+// refine_goal_radius_m, from each goal the decoder selects near the end).
+// Random draws come from `rng` in label order, as ComputeLoss draws them, so
+// one seed chooses the same targets in both.
 //
 // The batch means (over positives, negatives, proposal waypoints) make each
 // window's gradient depend on the batch's totals: BatchCounts first, then
