@@ -88,8 +88,17 @@ RpcError CheckActorRegions(const v1::PredictRequest& request, const SceneRequest
 
 }  // namespace
 
+std::string Predictor::ModelLabelOf(const v1::PredictRequest& request) const {
+  if (!request.model_label().empty() || request.model_version() != 0) return request.model_label();
+  const MapModelRule* rule = MatchMapModel(config_.map_models, request.map_id());
+  return rule != nullptr ? rule->label : "";
+}
+
 RpcError Predictor::Validate(const v1::PredictRequest& request) const {
-  const ModelPtr model = models_.Current();
+  ModelPtr model;
+  if (!models_.Select(request.model_version(), ModelLabelOf(request), model).ok()) {
+    model = models_.Current();
+  }
   const int max_modes = model ? model->engine.config().num_modes : 6;
   RpcError e = ValidatePredictRequest(request, config_.limits, max_modes);
   if (!e.ok()) return e;
@@ -108,12 +117,7 @@ RpcError Predictor::Run(const v1::PredictRequest& request, const PredictContext&
   if (RpcError e = Check(ctx, "queue", "the request left the queue"); !e.ok()) return e;
   trace.stage = "model";
   // A request that pins no model gets the one its map's rule names.
-  std::string label = request.model_label();
-  if (label.empty() && request.model_version() == 0) {
-    if (const MapModelRule* rule = MatchMapModel(config_.map_models, request.map_id())) {
-      label = rule->label;
-    }
-  }
+  const std::string label = ModelLabelOf(request);
   ModelPtr model;
   if (RpcError e = models_.Select(request.model_version(), label, model); !e.ok()) return e;
   response.set_model_label(label);

@@ -60,7 +60,9 @@ class Predictor {
   Predictor(const ServerConfig& config, MapCatalog& catalog, RegionCache& regions,
             ModelRegistry& models);
 
-  // Validation (limits and field rules) against the current model's K.
+  // Validation (limits and field rules) against the K of the model that
+  // will answer (its pin, else its map's rule, else the default; the
+  // current model's K when that one is not served, and Run reports why).
   RpcError Validate(const v1::PredictRequest& request) const;
 
   // The pipeline after validation. Fills `response` on success.
@@ -73,6 +75,10 @@ class Predictor {
                              SteadyTime rpc_deadline);
 
  private:
+  // The label `request`'s model is chosen by: its own, else (when it pins
+  // no version either) its map's rule's, else none.
+  std::string ModelLabelOf(const v1::PredictRequest& request) const;
+
   const ServerConfig& config_;
   MapCatalog& catalog_;
   RegionCache& regions_;

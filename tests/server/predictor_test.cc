@@ -309,6 +309,25 @@ TEST_F(PredictorTest, ANewVersionIsUsedAndReported) {
   EXPECT_FALSE(trace.region_cache_hit);  // A new version is a new key.
 }
 
+// The registry `config` names, loaded; null (and a failure) if the config or
+// the load fails.
+std::unique_ptr<ModelRegistry> LoadedRegistry(const ServerConfig& config) {
+  if (absl::Status s = ValidateConfig(config); !s.ok()) {
+    ADD_FAILURE() << s;
+    return nullptr;
+  }
+  ModelRegistry::Options options;
+  options.repository = config.model_repository;
+  options.policy = config.model_version_policy;
+  options.labels = config.model_labels;
+  auto models = std::make_unique<ModelRegistry>(options);
+  if (absl::Status s = models->LoadInitial(); !s.ok()) {
+    ADD_FAILURE() << s;
+    return nullptr;
+  }
+  return models;
+}
+
 // Two versions of one repository, the map rules choose between them; a
 // request's own pin overrides the rule.
 TEST_F(PredictorTest, TheMapRuleChoosesTheModelUnlessTheRequestPinsOne) {
@@ -318,15 +337,10 @@ TEST_F(PredictorTest, TheMapRuleChoosesTheModelUnlessTheRequestPinsOne) {
   config.model_version_policy.latest = 2;
   config.model_labels = {{"intersections", 1}, {"highways", 2}};
   config.map_models = {{"high*", "highways"}, {"dem?", "intersections"}};
-  ASSERT_TRUE(ValidateConfig(config).ok());
-  ModelRegistry::Options options;
-  options.repository = config.model_repository;
-  options.policy = config.model_version_policy;
-  options.labels = config.model_labels;
-  ModelRegistry models(options);
-  ASSERT_TRUE(models.LoadInitial().ok());
+  const std::unique_ptr<ModelRegistry> models = LoadedRegistry(config);
+  ASSERT_NE(models, nullptr);
   testing::IngestDemo(*store_, "highway_demo");
-  const Predictor predictor(config, *catalog_, *regions_, models);
+  const Predictor predictor(config, *catalog_, *regions_, *models);
 
   auto answer = [&](const v1::PredictRequest& r) {
     v1::PredictResponse out;
@@ -358,12 +372,63 @@ TEST_F(PredictorTest, TheMapRuleChoosesTheModelUnlessTheRequestPinsOne) {
 
   // No rule matches: the default (the highest version, no "stable" label).
   config.map_models = {{"DR_*", "intersections"}};
-  const Predictor unmatched(config, *catalog_, *regions_, models);
+  const Predictor unmatched(config, *catalog_, *regions_, *models);
   v1::PredictResponse out;
   PredictTrace trace;
   ASSERT_TRUE(unmatched.Run(EastboundCar("demo"), Context(), out, trace).ok());
   EXPECT_EQ(out.model().version(), 2);
   EXPECT_EQ(out.model_label(), "");
+}
+
+// The K a request may ask for is that of the model that answers it, not the
+// default model's.
+TEST_F(PredictorTest, ValidationChecksTheKOfTheModelThatAnswers) {
+  const auto dir = testing::MakeTempDir("predictor_map_model_k");
+  model::ModelConfig eight;
+  eight.num_modes = 8;
+  std::filesystem::create_directories(dir / "1");
+  std::filesystem::create_directories(dir / "2");
+  testing::WriteWeights((dir / "1" / "model.safetensors").string(), 1, "", eight);
+  testing::WriteWeights((dir / "2" / "model.safetensors").string(), 2);
+  ServerConfig config = config_;
+  config.model_repository = dir.string();
+  config.model_version_policy.latest = 2;
+  config.model_labels = {{"wide", 1}};
+  config.map_models = {{"dem?", "wide"}};
+  const std::unique_ptr<ModelRegistry> models = LoadedRegistry(config);
+  ASSERT_NE(models, nullptr);
+  testing::IngestDemo(*store_, "highway_demo");
+  const Predictor predictor(config, *catalog_, *regions_, *models);
+
+  // The demo map's rule picks the 8-mode model, which answers 8 modes.
+  v1::PredictRequest on_demo = EastboundCar("demo");
+  on_demo.set_num_modes(8);
+  ASSERT_TRUE(predictor.Validate(on_demo).ok());
+  v1::PredictResponse out;
+  PredictTrace trace;
+  ASSERT_TRUE(predictor.Run(on_demo, Context(), out, trace).ok());
+  EXPECT_EQ(out.model().version(), 1);
+  ASSERT_FALSE(out.forecasts().empty());
+  EXPECT_EQ(out.forecasts(0).modes_size(), 8);
+  // No rule for this map: the default 6-mode model, so 8 is refused and the
+  // message names the bound.
+  v1::PredictRequest elsewhere = EastboundCar("highway_demo");
+  elsewhere.set_num_modes(8);
+  const RpcError refused = predictor.Validate(elsewhere);
+  EXPECT_EQ(refused.code, absl::StatusCode::kInvalidArgument);
+  ASSERT_EQ(refused.violations.size(), 1u);
+  EXPECT_EQ(refused.violations[0].field, "num_modes");
+  EXPECT_EQ(refused.violations[0].description, "must be 0 (server default) or 1 to 6, got 8");
+  // A pin to the 6-mode version overrides the rule, and its K applies.
+  on_demo.set_model_version(2);
+  EXPECT_EQ(predictor.Validate(on_demo).code, absl::StatusCode::kInvalidArgument);
+  // A pin to a version not served: validated against the default, and Run
+  // says the version is not served.
+  on_demo.set_model_version(9);
+  on_demo.set_num_modes(6);
+  EXPECT_TRUE(predictor.Validate(on_demo).ok());
+  EXPECT_EQ(predictor.Run(on_demo, Context(), out, trace).reason,
+            v1::ERROR_REASON_MODEL_VERSION_UNAVAILABLE);
 }
 
 // The hot path shared by every worker: the catalog, the region cache, the

@@ -22,8 +22,9 @@ namespace lanercnn::testing {
 // Random weights; `val_metrics_json`, when set, is stored as the trainer's
 // "val_metrics" metadata (the model card).
 inline void WriteWeights(const std::string& path, uint32_t seed = 7,
-                         const std::string& val_metrics_json = "") {
-  model::NetworkWeights w = model::NetworkWeights::Random(model::ModelConfig{}, seed);
+                         const std::string& val_metrics_json = "",
+                         const model::ModelConfig& config = {}) {
+  model::NetworkWeights w = model::NetworkWeights::Random(config, seed);
   model::SafetensorsWriter writer;
   ASSERT_TRUE(w.AddTo(writer).ok());
   if (!val_metrics_json.empty()) writer.SetMetadata("val_metrics", val_metrics_json);
