@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-# Usage: scripts/learning_curve.py RUN_DIR [--out FILE.svg] [--table]
+# Usage: scripts/learning_curve.py RUN_DIR [--out FILE.svg] [--table] [--rank]
 """The learning curves of one lanercnn-train run, as an SVG chart.
 
 Reads the run folder that `lanercnn-train run` writes: `train.log` (one
@@ -14,7 +14,11 @@ hand with the Python standard library only:
   right  validation minFDE6 against the step, the mixed sample and each source
          with at least 50 targets.
 With --table it prints the validations as a markdown table (step, then minFDE6
-and MR6 of the mix and of each source).
+and MR6 of the mix and of each source). With --rank it ranks the validations
+whose weights the run kept (val-step-*.safetensors, keep_validated_weights) on
+all six metrics of the mix at once: each metric is divided by its best value
+among them, and the mean of the six ratios orders them (1.000 would be best on
+every metric). It shortlists checkpoints for the whole-split evaluation.
 
 A resumed run appends to train.log, so a step can appear twice (the lines
 logged after the last checkpoint and before a stop are logged again after
@@ -189,11 +193,32 @@ def table(validations):
     return "\n".join(lines)
 
 
+SIX_METRICS = ("minADE1", "minFDE1", "MR1", "minADE6", "minFDE6", "MR6")
+
+
+def rank(run_dir, validations):
+    kept = [(step, m) for step, m in validations
+            if (run_dir / f"val-step-{step:08d}.safetensors").exists()]
+    if not kept:
+        return "no kept validation weights (val-step-*.safetensors) in " + str(run_dir)
+    best = {k: min(m[k] for _, m in kept) for k in SIX_METRICS}
+    def score(m):
+        return sum(m[k] / best[k] if best[k] > 0 else 1.0 for k in SIX_METRICS) / len(SIX_METRICS)
+    head = ["rank", "step", "mean ratio"] + list(SIX_METRICS) + ["INTERACTION MR6"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---:|" * len(head)]
+    for i, (step, m) in enumerate(sorted(kept, key=lambda sm: score(sm[1])), 1):
+        cells = [str(i), str(step), f"{score(m):.3f}"] + [f"{m[k]:.3f}" for k in SIX_METRICS]
+        cells.append(f'{m["interaction_MR6"]:.3f}' if "interaction_MR6" in m else "")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path)
     parser.add_argument("--out", type=Path, help="SVG file (default RUN_DIR/learning_curve.svg)")
     parser.add_argument("--table", action="store_true")
+    parser.add_argument("--rank", action="store_true")
     args = parser.parse_args()
     log = args.run_dir / "train.log"
     if not log.exists():
@@ -207,6 +232,8 @@ def main():
     print(f"wrote {out}: {len(progress)} progress lines, {len(validations)} validations")
     if args.table:
         print(table(validations))
+    if args.rank:
+        print(rank(args.run_dir, validations))
 
 
 if __name__ == "__main__":
