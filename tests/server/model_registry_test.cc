@@ -3,7 +3,7 @@
 // old model, concurrent reloads are refused; the version policy (latest N,
 // specific), labels and the default model, pinned selection and its errors,
 // reload keeping the policy, the model card's val_metrics, and the shipped
-// serving config (models/serving.json: both shipped models, one per map).
+// serving config (models/serving.json: both shipped models, the all-sources one by default).
 #include "model_registry.h"
 
 #include <filesystem>
@@ -216,7 +216,7 @@ TEST(ModelRegistry, WithoutLabelsTheHighestServedVersionIsTheDefault) {
   EXPECT_NE(s.message().find("'stable'"), std::string::npos);
 }
 
-TEST(ModelRegistry, TheShippedServingConfigServesBothModelsEachOnItsMaps) {
+TEST(ModelRegistry, TheShippedServingConfigServesBothModelsTheAllSourcesOneOnEveryMap) {
   ServerConfig config;
   ASSERT_TRUE(LoadConfigFile(testing::SourcePath("models/serving.json").string(), config).ok());
   ASSERT_TRUE(ValidateConfig(config).ok());
@@ -244,10 +244,14 @@ TEST(ModelRegistry, TheShippedServingConfigServesBothModelsEachOnItsMaps) {
     EXPECT_TRUE(r.Select(0, rule ? rule->label : "", m).ok()) << map_id;
     return m ? m->info.weights_sha256() : "";
   };
-  EXPECT_EQ(answering("DR_USA_Roundabout_FT"), interaction);
-  EXPECT_EQ(answering("DR_CHN_Merging_ZS"), interaction);
-  EXPECT_EQ(answering("demo_intersection"), all_sources);  // The default, "stable".
+  // The all-sources file ("stable", the default) answers every map, the
+  // INTERACTION ones too; the INTERACTION weights answer a pin to their label.
+  EXPECT_EQ(answering("DR_USA_Roundabout_FT"), all_sources);
+  EXPECT_EQ(answering("demo_intersection"), all_sources);
   EXPECT_EQ(answering("DEU_LocationALower-11_1_T-1"), all_sources);
+  ModelPtr pinned;
+  ASSERT_TRUE(r.Select(0, "interaction", pinned).ok());
+  EXPECT_EQ(pinned->info.weights_sha256(), interaction);
 }
 
 }  // namespace
